@@ -1,0 +1,110 @@
+//! Learning algorithms. Each reads top to bottom like its CleanRL counterpart: collect, compute
+//! advantages, update, report.
+
+pub mod a2c;
+pub mod gae;
+pub mod optim;
+pub mod ppo;
+pub mod reinforce;
+pub mod rollout;
+
+use crate::config::{AlgoName, Config};
+use crate::policy::ActorCritic;
+use crate::worlds::{EpisodeRecord, VecEnv};
+use candle_core::Result;
+use rand_chacha::ChaCha8Rng;
+
+/// What one update learned and measured (the SPEC 4 per-update metrics that are not episode
+/// statistics).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct UpdateStats {
+    /// Mean policy (surrogate) loss.
+    pub policy_loss: f32,
+    /// Mean value loss.
+    pub value_loss: f32,
+    /// Mean entropy of the action distribution.
+    pub entropy: f32,
+    /// Mean approximate KL divergence between old and new policy.
+    pub approx_kl: f32,
+    /// Fraction of samples whose ratio was clipped.
+    pub clip_fraction: f32,
+    /// Explained variance of the value predictions.
+    pub explained_variance: f32,
+    /// Learning rate used.
+    pub learning_rate: f32,
+    /// Global gradient norm before clipping (mean over steps).
+    pub grad_norm: f32,
+}
+
+/// The result of one update: env steps consumed, episodes finished, statistics.
+#[derive(Debug, Clone, Default)]
+pub struct Update {
+    /// Environment steps (summed over worlds) collected for this update.
+    pub env_steps: u64,
+    /// Episodes that finished while collecting.
+    pub episodes: Vec<EpisodeRecord>,
+    /// Loss and optimiser statistics.
+    pub stats: UpdateStats,
+}
+
+/// An on-policy learner: one call collects experience with `policy` and improves it.
+pub trait Algorithm {
+    /// Collects a batch from `env` and updates `policy`; `progress` ∈ [0, 1] is the fraction of
+    /// the run done (for learning-rate decay).
+    fn update(
+        &mut self,
+        env: &mut VecEnv,
+        policy: &mut ActorCritic,
+        rng: &mut ChaCha8Rng,
+        progress: f64,
+    ) -> Result<Update>;
+}
+
+/// Builds the algorithm the config names, with its optimiser over `policy`'s variables.
+pub fn make_algorithm(config: &Config, policy: &ActorCritic) -> Result<Box<dyn Algorithm>> {
+    Ok(match config.train.algo {
+        AlgoName::Reinforce => Box::new(reinforce::Reinforce::new(
+            config.reinforce.clone(),
+            policy,
+        )?),
+        AlgoName::A2c => Box::new(a2c::A2c::new(config.a2c.clone(), policy)?),
+        AlgoName::Ppo => Box::new(ppo::Ppo::new(config.ppo.clone(), policy)?),
+    })
+}
+
+/// 1 − Var(returns − values) / Var(returns); NaN-free (0 when the returns are constant).
+pub fn explained_variance(values: &[f32], returns: &[f32]) -> f32 {
+    let n = returns.len() as f64;
+    if n == 0.0 {
+        return 0.0;
+    }
+    let mean = |x: &mut dyn Iterator<Item = f64>| x.sum::<f64>() / n;
+    let mr = mean(&mut returns.iter().map(|&r| r as f64));
+    let vr = mean(&mut returns.iter().map(|&r| (r as f64 - mr).powi(2)));
+    let diffs: Vec<f64> = returns
+        .iter()
+        .zip(values)
+        .map(|(&r, &v)| (r - v) as f64)
+        .collect();
+    let md = diffs.iter().sum::<f64>() / n;
+    let vd = diffs.iter().map(|d| (d - md).powi(2)).sum::<f64>() / n;
+    if vr == 0.0 {
+        0.0
+    } else {
+        (1.0 - vd / vr) as f32
+    }
+}
+
+/// Normalises `x` to zero mean and unit (sample) standard deviation, in place.
+pub fn normalize(x: &mut [f32]) {
+    let n = x.len() as f64;
+    if n < 2.0 {
+        return;
+    }
+    let mean = x.iter().map(|&v| v as f64).sum::<f64>() / n;
+    let var = x.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    let std = var.sqrt() + 1e-8;
+    for v in x.iter_mut() {
+        *v = ((*v as f64 - mean) / std) as f32;
+    }
+}

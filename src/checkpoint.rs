@@ -1,0 +1,283 @@
+//! Checkpoints: one safetensors file per saved policy (SPEC 5), F32 tensors named like a
+//! PyTorch state dict, with string metadata that lets another tool rebuild the forward pass.
+//! Written to a temporary file and renamed, so a crash never leaves a torn file.
+
+use crate::config::Config;
+use crate::policy::ActorCritic;
+use crate::worlds::{make_world, ActionSpace};
+use candle_core::Tensor;
+use rand::SeedableRng;
+use safetensors::{Dtype, SafeTensors};
+use serde_json::json;
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+/// The `format` value of a policy checkpoint.
+pub const POLICY_FORMAT: &str = "flightschool-policy/1";
+/// The `format` value of a tabular (Q-table) checkpoint.
+pub const TABLE_FORMAT: &str = "flightschool-table/1";
+
+/// Why a checkpoint could not be written or used. Displays as one line naming the file.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    /// Opening, reading or writing failed.
+    #[error("{path}: {what}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What was being done.
+        what: &'static str,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// Not a complete safetensors file (truncated or corrupt).
+    #[error("{path}: not a complete safetensors file (truncated or corrupt: {detail})")]
+    Corrupt {
+        /// The file.
+        path: PathBuf,
+        /// The parser's complaint.
+        detail: String,
+    },
+    /// A safetensors file, but not one of ours, or of another format version.
+    #[error("{path}: {detail}")]
+    Foreign {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with its metadata.
+        detail: String,
+    },
+    /// Made for another world than the one asked for.
+    #[error("{path}: checkpoint is for world `{found}`, expected `{expected}`")]
+    WrongWorld {
+        /// The file.
+        path: PathBuf,
+        /// The world it was trained in.
+        found: String,
+        /// The world asked for.
+        expected: String,
+    },
+    /// A tensor is missing, has the wrong dtype or the wrong shape for the architecture.
+    #[error("{path}: tensor `{name}`: {detail}")]
+    Tensor {
+        /// The file.
+        path: PathBuf,
+        /// The tensor.
+        name: String,
+        /// What was expected.
+        detail: String,
+    },
+}
+
+/// A checkpoint read from disk: its metadata and its F32 tensors.
+#[derive(Debug, Clone)]
+pub struct Checkpoint {
+    /// Where it was read from.
+    pub path: PathBuf,
+    /// The header's `__metadata__`.
+    pub metadata: BTreeMap<String, String>,
+    /// Every tensor: shape and values.
+    pub tensors: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
+}
+
+/// The `action` metadata value (JSON): kind, size and bounds.
+pub fn action_json(space: &ActionSpace) -> serde_json::Value {
+    match space {
+        ActionSpace::MultiBinary(n) => json!({"kind": "bernoulli", "size": n, "bounds": null}),
+        ActionSpace::Box { low, high } => {
+            json!({"kind": "gaussian", "size": low.len(), "bounds": {"low": low, "high": high}})
+        }
+        ActionSpace::Discrete(n) => json!({"kind": "categorical", "size": n, "bounds": null}),
+    }
+}
+
+/// Writes `tensors` with `metadata` to `path` atomically (temporary file, then rename).
+pub fn write_atomic(
+    path: &Path,
+    tensors: Vec<(String, Tensor)>,
+    metadata: HashMap<String, String>,
+) -> Result<(), CheckpointError> {
+    let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
+    let io = |what, source| CheckpointError::Io {
+        path: path.to_path_buf(),
+        what,
+        source,
+    };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| io("cannot create folder", e))?;
+    }
+    safetensors::serialize_to_file(tensors, Some(metadata), &tmp).map_err(|e| {
+        CheckpointError::Io {
+            path: tmp.clone(),
+            what: "cannot write",
+            source: std::io::Error::other(e.to_string()),
+        }
+    })?;
+    std::fs::rename(&tmp, path).map_err(|e| io("cannot rename temporary file into place", e))
+}
+
+/// Saves `policy` trained under `config` after `env_steps` steps.
+pub fn save_policy(
+    path: &Path,
+    policy: &ActorCritic,
+    config: &Config,
+    env_steps: u64,
+) -> Result<(), CheckpointError> {
+    let tensors = policy.named_tensors().map_err(|e| CheckpointError::Tensor {
+        path: path.to_path_buf(),
+        name: "*".into(),
+        detail: e.to_string(),
+    })?;
+    let mut meta = HashMap::new();
+    meta.insert("format".into(), POLICY_FORMAT.into());
+    meta.insert("env".into(), config.env.name.as_str().into());
+    meta.insert("algo".into(), config.train.algo.as_str().into());
+    meta.insert("obs_dim".into(), policy.obs_dim.to_string());
+    meta.insert("action".into(), action_json(&policy.action_space).to_string());
+    meta.insert("architecture".into(), policy.describe().to_string());
+    meta.insert("config".into(), config.to_toml());
+    meta.insert("env_steps".into(), env_steps.to_string());
+    meta.insert("seed".into(), config.train.seed.to_string());
+    meta.insert("version".into(), env!("CARGO_PKG_VERSION").into());
+    write_atomic(path, tensors, meta)
+}
+
+/// Reads and checks a checkpoint file: complete, ours (`format` = `expected_format`), F32.
+pub fn read(path: &Path, expected_format: &str) -> Result<Checkpoint, CheckpointError> {
+    let bytes = std::fs::read(path).map_err(|e| CheckpointError::Io {
+        path: path.to_path_buf(),
+        what: "cannot read checkpoint",
+        source: e,
+    })?;
+    let st = SafeTensors::deserialize(&bytes).map_err(|e| CheckpointError::Corrupt {
+        path: path.to_path_buf(),
+        detail: format!("{e:?}"),
+    })?;
+    let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| CheckpointError::Corrupt {
+        path: path.to_path_buf(),
+        detail: format!("{e:?}"),
+    })?;
+    let metadata: BTreeMap<String, String> = header
+        .metadata()
+        .clone()
+        .unwrap_or_default()
+        .into_iter()
+        .collect();
+    let foreign = |detail: String| CheckpointError::Foreign {
+        path: path.to_path_buf(),
+        detail,
+    };
+    match metadata.get("format").map(String::as_str) {
+        None => {
+            return Err(foreign(
+                "not a flightschool checkpoint (no `format` in its metadata)".into(),
+            ))
+        }
+        Some(f) if f == expected_format => {}
+        Some(f) if f.split('/').next() == expected_format.split('/').next() => {
+            return Err(foreign(format!(
+                "checkpoint format version `{f}` is not supported (expected `{expected_format}`)"
+            )))
+        }
+        Some(f) => {
+            return Err(foreign(format!(
+                "checkpoint format is `{f}`, expected `{expected_format}`"
+            )))
+        }
+    }
+    let mut tensors = BTreeMap::new();
+    for (name, view) in st.tensors() {
+        if view.dtype() != Dtype::F32 {
+            return Err(CheckpointError::Tensor {
+                path: path.to_path_buf(),
+                name,
+                detail: format!("dtype {:?}, expected F32", view.dtype()),
+            });
+        }
+        let values: Vec<f32> = view
+            .data()
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
+        tensors.insert(name, (view.shape().to_vec(), values));
+    }
+    Ok(Checkpoint {
+        path: path.to_path_buf(),
+        metadata,
+        tensors,
+    })
+}
+
+impl Checkpoint {
+    /// A metadata value, or a `Foreign` error naming the missing key.
+    pub fn meta(&self, key: &str) -> Result<&str, CheckpointError> {
+        self.metadata
+            .get(key)
+            .map(String::as_str)
+            .ok_or_else(|| CheckpointError::Foreign {
+                path: self.path.clone(),
+                detail: format!("metadata has no `{key}`"),
+            })
+    }
+
+    /// The resolved config the checkpoint was trained with.
+    pub fn config(&self) -> Result<Config, CheckpointError> {
+        let text = self.meta("config")?;
+        Config::from_toml_str(text, "config", &[]).map_err(|e| CheckpointError::Foreign {
+            path: self.path.clone(),
+            detail: format!("its embedded {e}"),
+        })
+    }
+
+    /// Refuses a checkpoint of another world than `expected`.
+    pub fn expect_world(&self, expected: &str) -> Result<(), CheckpointError> {
+        let found = self.meta("env")?;
+        if found != expected {
+            return Err(CheckpointError::WrongWorld {
+                path: self.path.clone(),
+                found: found.into(),
+                expected: expected.into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Loads a policy checkpoint: rebuilds the network from its config and fills in its tensors,
+/// refusing missing tensors and shape mismatches. Returns the policy and its config.
+pub fn load_policy(path: &Path) -> Result<(ActorCritic, Config, Checkpoint), CheckpointError> {
+    let ckpt = read(path, POLICY_FORMAT)?;
+    let config = ckpt.config()?;
+    ckpt.expect_world(config.env.name.as_str())?;
+    let world = make_world(&config);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let mut policy = ActorCritic::new(
+        &config.policy,
+        world.obs_dim(),
+        &world.action_space(),
+        &mut rng,
+    )
+    .map_err(|e| CheckpointError::Foreign {
+        path: path.to_path_buf(),
+        detail: format!("cannot build its network: {e}"),
+    })?;
+    for (name, shape) in policy.expected_shapes() {
+        let tensor_err = |detail: String| CheckpointError::Tensor {
+            path: path.to_path_buf(),
+            name: name.clone(),
+            detail,
+        };
+        let (found, values) = ckpt
+            .tensors
+            .get(&name)
+            .ok_or_else(|| tensor_err("missing from the file".into()))?;
+        if *found != shape {
+            return Err(tensor_err(format!(
+                "has shape {found:?}, expected {shape:?} for this architecture"
+            )));
+        }
+        policy
+            .set_tensor(&name, values)
+            .map_err(|e| tensor_err(e.to_string()))?;
+    }
+    Ok((policy, config, ckpt))
+}

@@ -1,0 +1,229 @@
+//! Command-line definitions and their dispatch (`train`, `eval`, `inspect`).
+
+use crate::checkpoint::{load_policy, read, POLICY_FORMAT};
+use crate::config::Config;
+use crate::eval::{evaluate, EvalOptions};
+use crate::train::{train, TrainOptions};
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// Teach simulated drones to fly with reinforcement learning.
+#[derive(Debug, Parser)]
+#[command(name = "flightschool", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Train a policy (with no flags: PPO on landing2d, the embedded default config).
+    Train(TrainArgs),
+    /// Evaluate a checkpoint on held-out episodes.
+    Eval(EvalArgs),
+    /// Show a checkpoint's metadata and tensor shapes.
+    Inspect(InspectArgs),
+}
+
+/// Arguments of `train`.
+#[derive(Debug, clap::Args)]
+pub struct TrainArgs {
+    /// Config file (TOML); default: the embedded landing2d PPO config.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// World (shorthand for --set env.name=...).
+    #[arg(long)]
+    pub env: Option<String>,
+    /// Algorithm (shorthand for --set train.algo=...).
+    #[arg(long)]
+    pub algo: Option<String>,
+    /// Seed (shorthand for --set train.seed=...).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Env steps to train (shorthand for --set train.total_steps=...).
+    #[arg(long)]
+    pub total_steps: Option<u64>,
+    /// Run directory (default checkpoints/<env>-<algo>-s<seed>).
+    #[arg(long)]
+    pub run_dir: Option<PathBuf>,
+    /// Override a config value: section.key=value (repeatable).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Continue from a checkpoint.
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Arguments of `eval`.
+#[derive(Debug, clap::Args)]
+pub struct EvalArgs {
+    /// The checkpoint.
+    pub checkpoint: PathBuf,
+    /// Episodes to run.
+    #[arg(long, default_value_t = 200)]
+    pub episodes: usize,
+    /// Seed of the evaluation episodes.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Sample actions instead of the deterministic ones.
+    #[arg(long)]
+    pub stochastic: bool,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Arguments of `inspect`.
+#[derive(Debug, clap::Args)]
+pub struct InspectArgs {
+    /// The checkpoint.
+    pub checkpoint: PathBuf,
+}
+
+impl TrainArgs {
+    /// The `--set` list with the shorthand flags folded in (shorthands win).
+    pub fn overrides(&self) -> Vec<String> {
+        let mut out = self.set.clone();
+        if let Some(v) = &self.env {
+            out.push(format!("env.name=\"{v}\""));
+        }
+        if let Some(v) = &self.algo {
+            out.push(format!("train.algo=\"{v}\""));
+        }
+        if let Some(v) = self.seed {
+            out.push(format!("train.seed={v}"));
+        }
+        if let Some(v) = self.total_steps {
+            out.push(format!("train.total_steps={v}"));
+        }
+        out
+    }
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Train(args) => run_train(args),
+        Command::Eval(args) => run_eval(args),
+        Command::Inspect(args) => run_inspect(args),
+    }
+}
+
+fn run_train(args: TrainArgs) -> Result<()> {
+    let config = Config::load(args.config.as_deref(), &args.overrides())?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    // A second Ctrl-C while saving falls through to the default (exit at once).
+    let _ = ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupted: finishing the current update and saving…");
+    });
+    let opts = TrainOptions {
+        run_dir: args.run_dir,
+        resume: args.resume,
+        progress: !args.quiet,
+        stop: Some(stop),
+    };
+    println!(
+        "training {} with {} (seed {}) for {} env steps",
+        config.env.name.as_str(),
+        config.train.algo.as_str(),
+        config.train.seed,
+        config.train.total_steps
+    );
+    let report = train(&config, &opts)?;
+    let dir = report.run_dir.display();
+    println!(
+        "{} after {} env steps in {:.1} s ({:.0} steps/s)",
+        if report.interrupted { "stopped" } else { "done" },
+        report.env_steps,
+        report.wall_s,
+        report.env_steps as f64 / report.wall_s.max(1e-9)
+    );
+    println!(
+        "held-out success {:.1}% over {} episodes (best {:.1}%), mean return {:.2}",
+        100.0 * report.final_eval.success_rate,
+        report.final_eval.episodes,
+        100.0 * report.best_success_rate,
+        report.final_eval.mean_return
+    );
+    println!("wrote {dir}/final.safetensors, {dir}/best.safetensors, {dir}/metrics.csv, {dir}/curves.svg");
+    Ok(())
+}
+
+fn run_eval(args: EvalArgs) -> Result<()> {
+    let (mut policy, config, _) = load_policy(&args.checkpoint)?;
+    let opts = EvalOptions {
+        episodes: args.episodes.max(1),
+        seed: args.seed,
+        stochastic: args.stochastic,
+        num_envs: 16,
+    };
+    let report = evaluate(&mut policy, &config, &opts)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!(
+            "{} episodes of {} ({}): success {:.1}%, return {:.2} ± {:.2}, length {:.1}, crash {:.1}%, timeout {:.1}%",
+            report.episodes,
+            config.env.name.as_str(),
+            if args.stochastic { "stochastic" } else { "deterministic" },
+            100.0 * report.success_rate,
+            report.mean_return,
+            report.std_return,
+            report.mean_length,
+            100.0 * report.crash_rate,
+            100.0 * report.timeout_rate
+        );
+        for (name, rate) in &report.outcomes {
+            println!("  {name:<14} {:5.1}%", 100.0 * rate);
+        }
+    }
+    Ok(())
+}
+
+fn run_inspect(args: InspectArgs) -> Result<()> {
+    let ckpt = read(&args.checkpoint, POLICY_FORMAT)?;
+    println!("{}", args.checkpoint.display());
+    for (k, v) in &ckpt.metadata {
+        if k == "config" || k == "architecture" {
+            continue;
+        }
+        println!("  {k:<12} {v}");
+    }
+    println!("  tensors:");
+    for (name, (shape, _)) in &ckpt.tensors {
+        println!("    {name:<24} {shape:?}");
+    }
+    if let Some(arch) = ckpt.metadata.get("architecture") {
+        let v: serde_json::Value = serde_json::from_str(arch)?;
+        println!("  architecture:");
+        for part in ["trunk", "policy", "value"] {
+            if let Some(layers) = v.get(part).and_then(|l| l.as_array()) {
+                let desc: Vec<String> = layers
+                    .iter()
+                    .map(|l| match l["type"].as_str() {
+                        Some("linear") => format!("linear {}→{}", l["in"], l["out"]),
+                        Some("layer_norm") => "layer_norm".to_string(),
+                        _ => l["activation"].as_str().unwrap_or("?").to_string(),
+                    })
+                    .collect();
+                println!("    {part:<7} {}", desc.join(", "));
+            }
+        }
+        if let Some(h) = v.get("head").and_then(|h| h.as_str()) {
+            println!("    head    {h}");
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,779 @@
+//! Typed run configuration: every hyperparameter and reward constant with its default, in one place.
+//!
+//! A config is a TOML file with one section per concern. Every key has a default (the `Default`
+//! impls below are *the* place where defaults are named), unknown keys are rejected, and
+//! [`Config::validate`] checks ranges. `--set section.key=value` overrides are applied to the TOML
+//! table before it is typed, so they get the same checks and error messages as the file.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+
+/// The configuration `train` uses when it gets no `--config`: PPO on `landing2d`.
+pub const EMBEDDED_DEFAULT: &str = include_str!("../configs/landing2d-ppo.toml");
+
+/// A bad config value: which file, which key, and what was expected. Displays as one line.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError {
+    /// The file (or `--set`, or `<embedded default>`) the value came from.
+    pub source: String,
+    /// Dotted key path, e.g. `ppo.learning_rate`.
+    pub key: String,
+    /// What was expected, and what was found.
+    pub expected: String,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.key.is_empty() {
+            write!(f, "{}: {}", self.source, self.expected)
+        } else {
+            write!(f, "{}: key `{}`: {}", self.source, self.key, self.expected)
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// Which world to train in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EnvName {
+    /// The 2D delivery drone landing on a platform (SPEC 2.1).
+    Landing2d,
+}
+
+impl EnvName {
+    /// The name used in configs, checkpoints and on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EnvName::Landing2d => "landing2d",
+        }
+    }
+}
+
+/// Which learning algorithm to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AlgoName {
+    /// Monte Carlo policy gradient over complete episodes (SPEC 4, seed 000).
+    Reinforce,
+    /// Synchronous advantage actor-critic.
+    A2c,
+    /// Proximal policy optimisation with a clipped ratio.
+    Ppo,
+}
+
+impl AlgoName {
+    /// The name used in configs, checkpoints and on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AlgoName::Reinforce => "reinforce",
+            AlgoName::A2c => "a2c",
+            AlgoName::Ppo => "ppo",
+        }
+    }
+}
+
+/// The whole resolved configuration of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// World selection and vectorisation.
+    pub env: EnvSection,
+    /// Algorithm selection, seed, length, evaluation and output.
+    pub train: TrainSection,
+    /// Network architecture and initialisation.
+    pub policy: PolicySection,
+    /// Physics and reward constants of `landing2d`.
+    pub landing2d: Landing2dConfig,
+    /// REINFORCE hyperparameters.
+    pub reinforce: ReinforceConfig,
+    /// A2C hyperparameters.
+    pub a2c: A2cConfig,
+    /// PPO hyperparameters.
+    pub ppo: PpoConfig,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            env: EnvSection::default(),
+            train: TrainSection::default(),
+            policy: PolicySection::default(),
+            landing2d: Landing2dConfig::default(),
+            reinforce: ReinforceConfig::default(),
+            a2c: A2cConfig::default(),
+            ppo: PpoConfig::default(),
+        }
+    }
+}
+
+/// `[env]`: which world and how many copies step side by side.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvSection {
+    /// The world.
+    pub name: EnvName,
+    /// Number of worlds stepped side by side.
+    pub num_envs: usize,
+}
+
+impl Default for EnvSection {
+    fn default() -> Self {
+        EnvSection {
+            name: EnvName::Landing2d,
+            num_envs: 8,
+        }
+    }
+}
+
+/// `[train]`: algorithm, seed, budget, evaluation and output.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainSection {
+    /// The learning algorithm.
+    pub algo: AlgoName,
+    /// Seed of every random draw in the run (weights, actions, shuffles, spawns).
+    pub seed: u64,
+    /// Stop after this many environment steps (summed over worlds).
+    pub total_steps: u64,
+    /// Evaluate the deterministic policy every this many env steps (0 = only at the end).
+    pub eval_every: u64,
+    /// Episodes per periodic evaluation (held-out seeds).
+    pub eval_episodes: usize,
+    /// Parent folder of run directories.
+    pub run_root: String,
+}
+
+impl Default for TrainSection {
+    fn default() -> Self {
+        TrainSection {
+            algo: AlgoName::Ppo,
+            seed: 1,
+            total_steps: 1_000_000,
+            eval_every: 250_000,
+            eval_episodes: 100,
+            run_root: "checkpoints".to_string(),
+        }
+    }
+}
+
+/// Hidden-layer activation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Activation {
+    /// max(0, x)
+    Relu,
+    /// tanh(x), computed as 2·sigmoid(2x) − 1 (faster in candle's CPU backend).
+    Tanh,
+}
+
+impl Activation {
+    /// Name as written in configs and checkpoint metadata.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Activation::Relu => "relu",
+            Activation::Tanh => "tanh",
+        }
+    }
+}
+
+/// Weight initialisation scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Init {
+    /// Orthogonal weights (gain √2 hidden, 0.01 policy head, 1 value head), zero biases.
+    Orthogonal,
+    /// PyTorch's `nn.Linear` default: uniform ±1/√fan_in for weights and biases.
+    Torch,
+}
+
+/// `[policy]`: network shape.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PolicySection {
+    /// Hidden layer sizes of the actor (and of the critic unless `critic_hidden` is set).
+    pub hidden: Vec<usize>,
+    /// Hidden layer sizes of the critic; empty = same as `hidden`.
+    pub critic_hidden: Vec<usize>,
+    /// Hidden activation.
+    pub activation: Activation,
+    /// LayerNorm after each hidden linear layer (before the activation).
+    pub layer_norm: bool,
+    /// Actor and critic share the hidden trunk (separate critic by default).
+    pub shared_trunk: bool,
+    /// Initialisation scheme.
+    pub init: Init,
+    /// Initial log standard deviation of Gaussian policies.
+    pub log_std_init: f32,
+    /// Normalise observations with running mean and variance (clipped at ±10).
+    pub obs_norm: bool,
+}
+
+impl Default for PolicySection {
+    fn default() -> Self {
+        PolicySection {
+            hidden: vec![64, 64],
+            critic_hidden: Vec::new(),
+            activation: Activation::Tanh,
+            layer_norm: false,
+            shared_trunk: false,
+            init: Init::Orthogonal,
+            log_std_init: 0.0,
+            obs_norm: true,
+        }
+    }
+}
+
+/// Which reward function `landing2d` pays.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LandingReward {
+    /// The reference notebook's shaped reward on s' (seed 000); invites hovering.
+    Seed,
+    /// Potential-based progress Φ(s') − Φ(s) plus terminal bonus/penalty (default).
+    Progress,
+}
+
+/// How `landing2d` is actuated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LandingActions {
+    /// Three on/off thrusters (Bernoulli policy).
+    Binary,
+    /// Three throttles in [0, 1] (Gaussian policy).
+    Continuous,
+}
+
+/// `[landing2d]`: the delivery-drone world (SPEC 2.1). Units: metres, seconds, radians.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Landing2dConfig {
+    /// Reward function.
+    pub reward: LandingReward,
+    /// Action set.
+    pub actions: LandingActions,
+    /// Gravity, m/s².
+    pub gravity: f32,
+    /// Main thruster acceleration along the body's up axis, m/s².
+    pub main_accel: f32,
+    /// Angular acceleration of each side thruster, rad/s².
+    pub side_angular_accel: f32,
+    /// Linear velocity multiplier per 1/60 s frame (1 = no damping).
+    pub linear_damping_per_frame: f32,
+    /// Angular velocity multiplier per frame.
+    pub angular_damping_per_frame: f32,
+    /// Fuel in a full tank.
+    pub fuel: f32,
+    /// Fuel the main thruster burns per frame at full throttle.
+    pub main_burn: f32,
+    /// Fuel each side thruster burns per frame at full throttle.
+    pub side_burn: f32,
+    /// Time limit in control steps (truncation).
+    pub max_steps: u32,
+    /// Physics substeps per 1/60 s control step.
+    pub substeps: u32,
+    /// Highest touchdown speed that counts as a landing, m/s.
+    pub landing_max_speed: f32,
+    /// Largest tilt that counts as a landing, degrees.
+    pub landing_max_tilt_deg: f32,
+    /// Constants of the `progress` reward.
+    pub progress: ProgressReward,
+    /// Constants of the `seed` reward.
+    pub seed_reward: SeedReward,
+}
+
+impl Default for Landing2dConfig {
+    fn default() -> Self {
+        Landing2dConfig {
+            reward: LandingReward::Progress,
+            actions: LandingActions::Binary,
+            gravity: 10.8,
+            main_accel: 21.6,
+            side_angular_accel: 18.85,
+            linear_damping_per_frame: 0.99,
+            angular_damping_per_frame: 0.95,
+            fuel: 1000.0,
+            main_burn: 2.0,
+            side_burn: 1.0,
+            max_steps: 500,
+            substeps: 1,
+            landing_max_speed: 1.8,
+            landing_max_tilt_deg: 20.0,
+            progress: ProgressReward::default(),
+            seed_reward: SeedReward::default(),
+        }
+    }
+}
+
+/// `[landing2d.progress]`: r = γ_Φ·Φ(s') − Φ(s) + terminal, Φ = −(k_d·d + k_v·v + k_a·|θ|) on
+/// normalised distance to the resting point (/8 m), speed (/6 m/s) and tilt (/π).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProgressReward {
+    /// Weight of the normalised distance to the resting point.
+    pub k_distance: f32,
+    /// Weight of the normalised speed.
+    pub k_speed: f32,
+    /// Weight of the normalised tilt.
+    pub k_tilt: f32,
+    /// Discount on Φ(s'); 1 = plain difference (the default, measured to land), 0.99 = textbook.
+    pub potential_gamma: f32,
+    /// Paid once on landing.
+    pub landed_bonus: f32,
+    /// Subtracted once on any failure (crash, out of bounds, out of fuel).
+    pub failure_penalty: f32,
+}
+
+impl Default for ProgressReward {
+    fn default() -> Self {
+        ProgressReward {
+            k_distance: 10.0,
+            k_speed: 2.0,
+            k_tilt: 1.0,
+            potential_gamma: 1.0,
+            landed_bonus: 100.0,
+            failure_penalty: 100.0,
+        }
+    }
+}
+
+/// `[landing2d.seed_reward]`: the terminal constants of the seed notebook's reward.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SeedReward {
+    /// Paid on landing, plus `fuel_bonus` × remaining fuel fraction.
+    pub landed_bonus: f32,
+    /// Paid per unit of remaining fuel fraction on landing.
+    pub fuel_bonus: f32,
+    /// Subtracted on a crash.
+    pub crash_penalty: f32,
+    /// Subtracted in addition when the crash is far (normalised distance > 0.3).
+    pub far_crash_penalty: f32,
+    /// Subtracted when the episode hits its time limit without landing.
+    pub timeout_penalty: f32,
+}
+
+impl Default for SeedReward {
+    fn default() -> Self {
+        SeedReward {
+            landed_bonus: 500.0,
+            fuel_bonus: 100.0,
+            crash_penalty: 200.0,
+            far_crash_penalty: 100.0,
+            timeout_penalty: 500.0,
+        }
+    }
+}
+
+/// What REINFORCE subtracts from the return.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Baseline {
+    /// The mean return of the batch (the seed's choice).
+    Mean,
+    /// A learned value head V(s).
+    Value,
+}
+
+/// `[reinforce]`: the seed's Monte Carlo policy gradient (SPEC 4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReinforceConfig {
+    /// Discount factor.
+    pub gamma: f32,
+    /// AdamW learning rate.
+    pub learning_rate: f64,
+    /// AdamW decoupled weight decay (PyTorch's default 0.01).
+    pub weight_decay: f64,
+    /// Global gradient-norm clip.
+    pub max_grad_norm: f32,
+    /// Baseline subtracted from returns.
+    pub baseline: Baseline,
+    /// Weight of the value loss when `baseline = "value"`.
+    pub value_coef: f32,
+    /// Normalise advantages to zero mean, unit std.
+    pub normalize_advantages: bool,
+}
+
+impl Default for ReinforceConfig {
+    fn default() -> Self {
+        ReinforceConfig {
+            gamma: 0.99,
+            learning_rate: 1e-3,
+            weight_decay: 0.01,
+            max_grad_norm: 0.5,
+            baseline: Baseline::Mean,
+            value_coef: 0.5,
+            normalize_advantages: true,
+        }
+    }
+}
+
+/// `[a2c]`: synchronous advantage actor-critic (Stable-Baselines3 defaults).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct A2cConfig {
+    /// Steps per world per update.
+    pub n_steps: usize,
+    /// Discount factor.
+    pub gamma: f32,
+    /// GAE λ (1 = n-step returns).
+    pub gae_lambda: f32,
+    /// RMSprop learning rate.
+    pub learning_rate: f64,
+    /// RMSprop smoothing constant.
+    pub rms_alpha: f64,
+    /// RMSprop ε.
+    pub rms_eps: f64,
+    /// Linearly decay the learning rate to 0 over the run.
+    pub lr_decay: bool,
+    /// Value-loss weight.
+    pub value_coef: f32,
+    /// Entropy-bonus weight.
+    pub ent_coef: f32,
+    /// Global gradient-norm clip.
+    pub max_grad_norm: f32,
+    /// Normalise advantages per batch.
+    pub normalize_advantages: bool,
+}
+
+impl Default for A2cConfig {
+    fn default() -> Self {
+        A2cConfig {
+            n_steps: 5,
+            gamma: 0.99,
+            gae_lambda: 1.0,
+            learning_rate: 7e-4,
+            rms_alpha: 0.99,
+            rms_eps: 1e-5,
+            lr_decay: false,
+            value_coef: 0.5,
+            ent_coef: 0.0,
+            max_grad_norm: 0.5,
+            normalize_advantages: false,
+        }
+    }
+}
+
+/// `[ppo]`: clipped-ratio PPO (CleanRL / Stable-Baselines3 defaults).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PpoConfig {
+    /// Steps per world per rollout.
+    pub n_steps: usize,
+    /// Discount factor.
+    pub gamma: f32,
+    /// GAE λ.
+    pub gae_lambda: f32,
+    /// Adam learning rate (start value when decaying).
+    pub learning_rate: f64,
+    /// Adam ε.
+    pub adam_eps: f64,
+    /// Linearly decay the learning rate to 0 over the run.
+    pub lr_decay: bool,
+    /// Passes over the rollout per update.
+    pub epochs: usize,
+    /// Samples per minibatch; minibatches cover the whole batch each epoch.
+    pub minibatch_size: usize,
+    /// Ratio clip ε.
+    pub clip: f32,
+    /// Clip the value change to ±this (0 = off).
+    pub value_clip: f32,
+    /// Stop the epochs early when the approximate KL exceeds this (0 = off).
+    pub target_kl: f32,
+    /// Value-loss weight.
+    pub value_coef: f32,
+    /// Entropy-bonus weight.
+    pub ent_coef: f32,
+    /// Global gradient-norm clip.
+    pub max_grad_norm: f32,
+    /// Normalise advantages per minibatch.
+    pub normalize_advantages: bool,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        PpoConfig {
+            n_steps: 256,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            learning_rate: 3e-4,
+            adam_eps: 1e-5,
+            lr_decay: true,
+            epochs: 10,
+            minibatch_size: 512,
+            clip: 0.2,
+            value_clip: 0.0,
+            target_kl: 0.0,
+            value_coef: 0.5,
+            ent_coef: 0.01,
+            max_grad_norm: 0.5,
+            normalize_advantages: true,
+        }
+    }
+}
+
+/// Collects range violations while validating.
+struct Checker<'a> {
+    source: &'a str,
+    first: Option<ConfigError>,
+}
+
+impl Checker<'_> {
+    fn check(&mut self, ok: bool, key: &str, expected: impl FnOnce() -> String) {
+        if !ok && self.first.is_none() {
+            self.first = Some(ConfigError {
+                source: self.source.to_string(),
+                key: key.to_string(),
+                expected: expected(),
+            });
+        }
+    }
+    fn positive(&mut self, key: &str, v: f64) {
+        self.check(v > 0.0 && v.is_finite(), key, || {
+            format!("expected a number > 0, got {v}")
+        });
+    }
+    fn non_negative(&mut self, key: &str, v: f64) {
+        self.check(v >= 0.0 && v.is_finite(), key, || {
+            format!("expected a number >= 0, got {v}")
+        });
+    }
+    fn unit(&mut self, key: &str, v: f64) {
+        self.check((0.0..=1.0).contains(&v), key, || {
+            format!("expected a number in [0, 1], got {v}")
+        });
+    }
+    fn at_least(&mut self, key: &str, v: usize, min: usize) {
+        self.check(v >= min, key, || format!("expected an integer >= {min}, got {v}"));
+    }
+}
+
+impl Config {
+    /// Parses a TOML document (from `source`, used in messages), applies `overrides`
+    /// (`section.key=value`), types and validates it.
+    pub fn from_toml_str(
+        text: &str,
+        source: &str,
+        overrides: &[String],
+    ) -> Result<Config, ConfigError> {
+        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| ConfigError {
+            source: source.to_string(),
+            key: String::new(),
+            expected: format!("not valid TOML{}: {}", line_of(text, &e), e.message()),
+        })?;
+        for item in overrides {
+            apply_override(&mut table, item)?;
+        }
+        let source_for = |path: &str| {
+            if overrides.iter().any(|o| o.starts_with(path) && !path.is_empty()) {
+                format!("{source} (with --set)")
+            } else {
+                source.to_string()
+            }
+        };
+        let config: Config = serde_path_to_error::deserialize(toml::Value::Table(table))
+            .map_err(|e| {
+                let path = e.path().to_string();
+                let path = if path == "." { String::new() } else { path };
+                ConfigError {
+                    source: source_for(&path),
+                    key: path,
+                    expected: e.inner().message().to_string(),
+                }
+            })?;
+        config.validate(source)?;
+        Ok(config)
+    }
+
+    /// Reads `path` (or the embedded default when `None`) and applies `overrides`.
+    pub fn load(path: Option<&Path>, overrides: &[String]) -> Result<Config, ConfigError> {
+        match path {
+            None => Config::from_toml_str(EMBEDDED_DEFAULT, "<embedded default>", overrides),
+            Some(p) => {
+                let name = p.display().to_string();
+                let text = std::fs::read_to_string(p).map_err(|e| ConfigError {
+                    source: name.clone(),
+                    key: String::new(),
+                    expected: format!("cannot read config file: {e}"),
+                })?;
+                Config::from_toml_str(&text, &name, overrides)
+            }
+        }
+    }
+
+    /// The resolved config as TOML (what the run directory and checkpoints record).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a typed config always serialises")
+    }
+
+    /// Checks every value's range; the first violation is returned.
+    pub fn validate(&self, source: &str) -> Result<(), ConfigError> {
+        let mut c = Checker {
+            source,
+            first: None,
+        };
+        c.at_least("env.num_envs", self.env.num_envs, 1);
+        c.at_least("train.total_steps", self.train.total_steps as usize, 1);
+        c.at_least("train.eval_episodes", self.train.eval_episodes, 1);
+        c.check(!self.policy.hidden.is_empty(), "policy.hidden", || {
+            "expected at least one hidden layer size".into()
+        });
+        for (i, &h) in self
+            .policy
+            .hidden
+            .iter()
+            .chain(&self.policy.critic_hidden)
+            .enumerate()
+        {
+            c.check(h >= 1, "policy.hidden", || {
+                format!("expected layer sizes >= 1, got {h} at position {i}")
+            });
+        }
+        c.check(
+            (-20.0..=2.0).contains(&self.policy.log_std_init),
+            "policy.log_std_init",
+            || format!("expected a number in [-20, 2], got {}", self.policy.log_std_init),
+        );
+
+        let l = &self.landing2d;
+        c.non_negative("landing2d.gravity", l.gravity as f64);
+        c.non_negative("landing2d.main_accel", l.main_accel as f64);
+        c.non_negative("landing2d.side_angular_accel", l.side_angular_accel as f64);
+        c.check(
+            l.linear_damping_per_frame > 0.0 && l.linear_damping_per_frame <= 1.0,
+            "landing2d.linear_damping_per_frame",
+            || format!("expected a number in (0, 1], got {}", l.linear_damping_per_frame),
+        );
+        c.check(
+            l.angular_damping_per_frame > 0.0 && l.angular_damping_per_frame <= 1.0,
+            "landing2d.angular_damping_per_frame",
+            || format!("expected a number in (0, 1], got {}", l.angular_damping_per_frame),
+        );
+        c.positive("landing2d.fuel", l.fuel as f64);
+        c.non_negative("landing2d.main_burn", l.main_burn as f64);
+        c.non_negative("landing2d.side_burn", l.side_burn as f64);
+        c.at_least("landing2d.max_steps", l.max_steps as usize, 1);
+        c.at_least("landing2d.substeps", l.substeps as usize, 1);
+        c.positive("landing2d.landing_max_speed", l.landing_max_speed as f64);
+        c.positive("landing2d.landing_max_tilt_deg", l.landing_max_tilt_deg as f64);
+        c.unit(
+            "landing2d.progress.potential_gamma",
+            l.progress.potential_gamma as f64,
+        );
+
+        let r = &self.reinforce;
+        c.unit("reinforce.gamma", r.gamma as f64);
+        c.positive("reinforce.learning_rate", r.learning_rate);
+        c.non_negative("reinforce.weight_decay", r.weight_decay);
+        c.positive("reinforce.max_grad_norm", r.max_grad_norm as f64);
+        c.non_negative("reinforce.value_coef", r.value_coef as f64);
+
+        let a = &self.a2c;
+        c.at_least("a2c.n_steps", a.n_steps, 1);
+        c.unit("a2c.gamma", a.gamma as f64);
+        c.unit("a2c.gae_lambda", a.gae_lambda as f64);
+        c.positive("a2c.learning_rate", a.learning_rate);
+        c.unit("a2c.rms_alpha", a.rms_alpha);
+        c.positive("a2c.rms_eps", a.rms_eps);
+        c.non_negative("a2c.value_coef", a.value_coef as f64);
+        c.non_negative("a2c.ent_coef", a.ent_coef as f64);
+        c.positive("a2c.max_grad_norm", a.max_grad_norm as f64);
+
+        let p = &self.ppo;
+        c.at_least("ppo.n_steps", p.n_steps, 1);
+        c.unit("ppo.gamma", p.gamma as f64);
+        c.unit("ppo.gae_lambda", p.gae_lambda as f64);
+        c.positive("ppo.learning_rate", p.learning_rate);
+        c.positive("ppo.adam_eps", p.adam_eps);
+        c.at_least("ppo.epochs", p.epochs, 1);
+        c.at_least("ppo.minibatch_size", p.minibatch_size, 1);
+        c.positive("ppo.clip", p.clip as f64);
+        c.non_negative("ppo.value_clip", p.value_clip as f64);
+        c.non_negative("ppo.target_kl", p.target_kl as f64);
+        c.non_negative("ppo.value_coef", p.value_coef as f64);
+        c.non_negative("ppo.ent_coef", p.ent_coef as f64);
+        c.positive("ppo.max_grad_norm", p.max_grad_norm as f64);
+        match c.first {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+}
+
+/// " at line N" for a TOML parse error, when it has a position.
+fn line_of(text: &str, e: &toml::de::Error) -> String {
+    match e.span() {
+        Some(span) => {
+            let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
+            format!(" at line {line}")
+        }
+        None => String::new(),
+    }
+}
+
+/// Applies one `section.key=value` override to the raw table. The value is read as a TOML
+/// value (`3e-4`, `true`, `[64, 64]`, `"ppo"`); anything that does not parse is taken as a string.
+pub fn apply_override(table: &mut toml::Table, item: &str) -> Result<(), ConfigError> {
+    let err = |key: &str, expected: String| ConfigError {
+        source: "--set".to_string(),
+        key: key.to_string(),
+        expected,
+    };
+    let (path, raw) = item
+        .split_once('=')
+        .ok_or_else(|| err(item, "expected section.key=value".into()))?;
+    let path = path.trim();
+    let raw = raw.trim();
+    let value: toml::Value = format!("v = {raw}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+    let parts: Vec<&str> = path.split('.').collect();
+    if parts.len() < 2 || parts.iter().any(|p| p.is_empty()) {
+        return Err(err(path, "expected section.key=value".into()));
+    }
+    let mut node = table;
+    for part in &parts[..parts.len() - 1] {
+        let entry = node
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        node = entry
+            .as_table_mut()
+            .ok_or_else(|| err(path, format!("`{part}` is a value, not a section")))?;
+    }
+    node.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_default_is_valid() {
+        let c = Config::load(None, &[]).unwrap();
+        assert_eq!(c.train.algo, AlgoName::Ppo);
+        assert_eq!(c.env.name, EnvName::Landing2d);
+    }
+
+    #[test]
+    fn overrides_apply_and_are_checked() {
+        let c = Config::from_toml_str("", "x.toml", &["ppo.learning_rate=1e-3".into()]).unwrap();
+        assert_eq!(c.ppo.learning_rate, 1e-3);
+        let e = Config::from_toml_str("", "x.toml", &["ppo.learning_rate=-1".into()]).unwrap_err();
+        assert_eq!(e.key, "ppo.learning_rate");
+        let e = Config::from_toml_str("", "x.toml", &["ppo.lr=1".into()]).unwrap_err();
+        assert!(e.expected.contains("unknown field"), "{e}");
+    }
+
+    #[test]
+    fn resolved_config_round_trips() {
+        let c = Config::default();
+        let back = Config::from_toml_str(&c.to_toml(), "resolved", &[]).unwrap();
+        assert_eq!(c, back);
+    }
+}

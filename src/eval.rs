@@ -1,0 +1,188 @@
+//! Evaluation: run a policy for a fixed set of held-out episodes and summarise how they ended.
+
+use crate::config::Config;
+use crate::policy::ActorCritic;
+use crate::worlds::{make_world, Outcome, VecEnv};
+use candle_core::Result;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// How to evaluate.
+#[derive(Debug, Clone)]
+pub struct EvalOptions {
+    /// Number of episodes.
+    pub episodes: usize,
+    /// Seed of the evaluation episodes (and of action sampling when stochastic).
+    pub seed: u64,
+    /// Sample actions instead of taking the deterministic ones.
+    pub stochastic: bool,
+    /// Worlds stepped side by side.
+    pub num_envs: usize,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        EvalOptions {
+            episodes: 200,
+            seed: 0,
+            stochastic: false,
+            num_envs: 16,
+        }
+    }
+}
+
+/// One evaluated episode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EpisodeResult {
+    /// The episode's seed.
+    pub seed: u64,
+    /// Undiscounted return.
+    pub ret: f32,
+    /// Control steps.
+    pub length: u32,
+    /// How it ended.
+    #[serde(serialize_with = "outcome_name")]
+    pub outcome: Outcome,
+    /// Success by the world's definition.
+    pub success: bool,
+}
+
+fn outcome_name<S: serde::Serializer>(o: &Outcome, s: S) -> std::result::Result<S::Ok, S::Error> {
+    s.serialize_str(o.as_str())
+}
+
+/// The evaluation summary (SPEC 6's JSON).
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalReport {
+    /// Episodes run.
+    pub episodes: usize,
+    /// Fraction of successful episodes.
+    pub success_rate: f64,
+    /// Mean undiscounted return.
+    pub mean_return: f64,
+    /// Standard deviation of the return.
+    pub std_return: f64,
+    /// Mean episode length in control steps.
+    pub mean_length: f64,
+    /// Fraction that crashed or collided.
+    pub crash_rate: f64,
+    /// Fraction that hit the time limit.
+    pub timeout_rate: f64,
+    /// Fraction of each outcome.
+    pub outcomes: BTreeMap<&'static str, f64>,
+    /// Whether actions were deterministic.
+    pub deterministic: bool,
+    /// The evaluation seed.
+    pub seed: u64,
+}
+
+/// Seed of evaluation episode `k`: a stream separate from the training spawns (those are drawn
+/// from ChaCha generators seeded by the run seed), so evaluation episodes are held out.
+pub fn eval_episode_seed(seed: u64, k: u64) -> u64 {
+    let mut z = seed
+        .wrapping_add(0xE7A1_5EED_0000_0000)
+        .wrapping_add(k.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Runs `opts.episodes` episodes of the world in `config` with `policy`.
+pub fn run_episodes(
+    policy: &mut ActorCritic,
+    config: &Config,
+    opts: &EvalOptions,
+) -> Result<Vec<EpisodeResult>> {
+    let n = opts.num_envs.clamp(1, opts.episodes.max(1));
+    let worlds = (0..n).map(|_| make_world(config)).collect();
+    let mut env = VecEnv::new(worlds, opts.seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5A5A);
+    let mut current: Vec<Option<(u64, f32, u32)>> = vec![None; n];
+    let mut next = 0u64;
+    for (i, slot) in current.iter_mut().enumerate() {
+        if (next as usize) < opts.episodes {
+            let s = eval_episode_seed(opts.seed, next);
+            env.reset_world(i, s);
+            *slot = Some((s, 0.0, 0));
+            next += 1;
+        }
+    }
+    let mut results = Vec::with_capacity(opts.episodes);
+    let mut obs = Vec::new();
+    let mut actions = Vec::new();
+    while current.iter().any(Option::is_some) {
+        policy.prepare_obs(&env.obs, false, &mut obs);
+        let out = policy.act(&obs, !opts.stochastic, &mut rng)?;
+        actions.clone_from(&out.actions);
+        policy.clip_actions(&mut actions);
+        env.step(&actions);
+        for (i, slot) in current.iter_mut().enumerate() {
+            let Some((s, ret, len)) = slot.as_mut() else {
+                continue;
+            };
+            let step = env.steps[i];
+            *ret += step.reward;
+            *len += 1;
+            if step.terminated || step.truncated {
+                results.push(EpisodeResult {
+                    seed: *s,
+                    ret: *ret,
+                    length: *len,
+                    outcome: step.info.outcome.unwrap_or(Outcome::Timeout),
+                    success: step.info.success,
+                });
+                if (next as usize) < opts.episodes {
+                    let s = eval_episode_seed(opts.seed, next);
+                    env.reset_world(i, s);
+                    *slot = Some((s, 0.0, 0));
+                    next += 1;
+                } else {
+                    *slot = None;
+                }
+            }
+        }
+    }
+    results.sort_by_key(|r| r.seed);
+    Ok(results)
+}
+
+/// Summarises episodes into the SPEC 6 report.
+pub fn summarise(results: &[EpisodeResult], opts: &EvalOptions) -> EvalReport {
+    let n = results.len().max(1) as f64;
+    let mean_return = results.iter().map(|r| r.ret as f64).sum::<f64>() / n;
+    let var = results
+        .iter()
+        .map(|r| (r.ret as f64 - mean_return).powi(2))
+        .sum::<f64>()
+        / n;
+    let rate = |f: &dyn Fn(&EpisodeResult) -> bool| results.iter().filter(|r| f(r)).count() as f64 / n;
+    let outcomes = Outcome::ALL
+        .iter()
+        .map(|&o| (o.as_str(), rate(&|r| r.outcome == o)))
+        .filter(|(_, v)| *v > 0.0)
+        .collect();
+    EvalReport {
+        episodes: results.len(),
+        success_rate: rate(&|r| r.success),
+        mean_return,
+        std_return: var.sqrt(),
+        mean_length: results.iter().map(|r| r.length as f64).sum::<f64>() / n,
+        crash_rate: rate(&|r| matches!(r.outcome, Outcome::Crashed | Outcome::Collided)),
+        timeout_rate: rate(&|r| r.outcome == Outcome::Timeout),
+        outcomes,
+        deterministic: !opts.stochastic,
+        seed: opts.seed,
+    }
+}
+
+/// Runs and summarises in one call.
+pub fn evaluate(
+    policy: &mut ActorCritic,
+    config: &Config,
+    opts: &EvalOptions,
+) -> Result<EvalReport> {
+    let results = run_episodes(policy, config, opts)?;
+    Ok(summarise(&results, opts))
+}

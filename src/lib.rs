@@ -1,0 +1,16 @@
+//! flightschool: teach simulated drones to fly with reinforcement learning, fast, on a CPU.
+//!
+//! The data flows one way: [`config`] → [`worlds`] (rapier simulations behind one Gymnasium-style
+//! interface), [`policy`] (candle actor-critics), [`algos`] (REINFORCE, A2C, PPO) → the update
+//! loop in [`train`] → [`metrics`], [`checkpoint`]s and [`plot`]s. [`eval`] runs held-out episodes.
+
+pub mod algos;
+pub mod checkpoint;
+pub mod cli;
+pub mod config;
+pub mod eval;
+pub mod metrics;
+pub mod plot;
+pub mod policy;
+pub mod train;
+pub mod worlds;

@@ -1,0 +1,128 @@
+//! Per-update metrics: the row type, its CSV file, and the rolling episode window.
+
+use crate::algos::UpdateStats;
+use crate::worlds::EpisodeRecord;
+use std::collections::VecDeque;
+use std::io::Write;
+use std::path::Path;
+
+/// Episodes the rolling statistics average over (as Stable-Baselines3's `ep_info_buffer`).
+pub const EPISODE_WINDOW: usize = 100;
+
+/// One line of `metrics.csv`: the SPEC 4 per-update metrics.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct MetricsRow {
+    /// Env steps so far.
+    pub env_steps: u64,
+    /// Episodes finished so far.
+    pub episodes: u64,
+    /// Mean return over the last episodes.
+    pub mean_return: f32,
+    /// Success rate over the last episodes.
+    pub success_rate: f32,
+    /// Mean length over the last episodes.
+    pub mean_length: f32,
+    /// Loss and optimiser statistics of this update.
+    pub stats: UpdateStats,
+    /// Env steps per second, whole run so far.
+    pub steps_per_second: f32,
+    /// Seconds since the run started.
+    pub wall_s: f32,
+    /// Deterministic success rate on held-out episodes, when this update was evaluated.
+    pub eval_success_rate: Option<f32>,
+}
+
+/// Column names of `metrics.csv`, in order.
+pub const COLUMNS: [&str; 15] = [
+    "env_steps",
+    "episodes",
+    "mean_return",
+    "success_rate",
+    "mean_length",
+    "policy_loss",
+    "value_loss",
+    "entropy",
+    "approx_kl",
+    "clip_fraction",
+    "explained_variance",
+    "learning_rate",
+    "steps_per_second",
+    "wall_s",
+    "eval_success_rate",
+];
+
+impl MetricsRow {
+    /// The row as CSV fields, in [`COLUMNS`] order.
+    pub fn fields(&self) -> Vec<String> {
+        let s = &self.stats;
+        vec![
+            self.env_steps.to_string(),
+            self.episodes.to_string(),
+            format!("{:.4}", self.mean_return),
+            format!("{:.4}", self.success_rate),
+            format!("{:.2}", self.mean_length),
+            format!("{:.6}", s.policy_loss),
+            format!("{:.6}", s.value_loss),
+            format!("{:.6}", s.entropy),
+            format!("{:.6}", s.approx_kl),
+            format!("{:.4}", s.clip_fraction),
+            format!("{:.4}", s.explained_variance),
+            format!("{:.3e}", s.learning_rate),
+            format!("{:.0}", self.steps_per_second),
+            format!("{:.2}", self.wall_s),
+            self.eval_success_rate
+                .map(|v| format!("{v:.4}"))
+                .unwrap_or_default(),
+        ]
+    }
+}
+
+/// Appends rows to a CSV file, header first.
+pub struct CsvLog {
+    file: std::io::BufWriter<std::fs::File>,
+}
+
+impl CsvLog {
+    /// Creates (truncates) `path` and writes the header.
+    pub fn create(path: &Path) -> std::io::Result<CsvLog> {
+        let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
+        writeln!(file, "{}", COLUMNS.join(","))?;
+        Ok(CsvLog { file })
+    }
+
+    /// Writes one row and flushes, so a killed run keeps its curve.
+    pub fn write(&mut self, row: &MetricsRow) -> std::io::Result<()> {
+        writeln!(self.file, "{}", row.fields().join(","))?;
+        self.file.flush()
+    }
+}
+
+/// The last [`EPISODE_WINDOW`] finished episodes.
+#[derive(Debug, Default, Clone)]
+pub struct EpisodeWindow {
+    recent: VecDeque<EpisodeRecord>,
+    /// Episodes seen in total.
+    pub total: u64,
+}
+
+impl EpisodeWindow {
+    /// Adds finished episodes.
+    pub fn extend(&mut self, eps: &[EpisodeRecord]) {
+        for e in eps {
+            if self.recent.len() == EPISODE_WINDOW {
+                self.recent.pop_front();
+            }
+            self.recent.push_back(*e);
+            self.total += 1;
+        }
+    }
+
+    /// (mean return, success rate, mean length) over the window; zeros when empty.
+    pub fn means(&self) -> (f32, f32, f32) {
+        let n = self.recent.len().max(1) as f32;
+        let ret = self.recent.iter().map(|e| e.ret).sum::<f32>() / n;
+        let succ = self.recent.iter().filter(|e| e.success).count() as f32 / n;
+        let len = self.recent.iter().map(|e| e.length as f32).sum::<f32>() / n;
+        (ret, succ, len)
+    }
+}

@@ -1,0 +1,175 @@
+//! SVG plots with plotters: learning curves of a run, and mean-with-band curves of sweeps.
+
+use crate::metrics::MetricsRow;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// One curve of a panel, with an optional shaded band (e.g. ± one standard deviation).
+#[derive(Debug, Clone, Default)]
+pub struct Line {
+    /// Legend label.
+    pub label: String,
+    /// (x, y) points.
+    pub points: Vec<(f64, f64)>,
+    /// (x, low, high) of the band.
+    pub band: Vec<(f64, f64, f64)>,
+}
+
+/// A titled panel of curves.
+#[derive(Debug, Clone, Default)]
+pub struct Panel {
+    /// Title above the panel.
+    pub title: String,
+    /// X-axis label.
+    pub x_label: String,
+    /// The curves.
+    pub lines: Vec<Line>,
+}
+
+/// Colours of successive lines.
+const COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+fn draw_panel(area: &DrawingArea<SVGBackend, Shift>, panel: &Panel) -> Result<(), String> {
+    let all_x = panel
+        .lines
+        .iter()
+        .flat_map(|l| l.points.iter().map(|p| p.0));
+    let (x0, x1) = all_x.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    });
+    let all_y = panel.lines.iter().flat_map(|l| {
+        l.points
+            .iter()
+            .map(|p| p.1)
+            .chain(l.band.iter().flat_map(|b| [b.1, b.2]))
+    });
+    let (y0, y1) = all_y
+        .filter(|y| y.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| (a.min(y), b.max(y)));
+    if !x0.is_finite() || !y0.is_finite() {
+        return Ok(());
+    }
+    let pad = ((y1 - y0) * 0.05).max(1e-6);
+    let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 18))
+        .margin(8)
+        .x_label_area_size(36)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc(panel.x_label.as_str())
+        .x_labels(5)
+        .y_labels(6)
+        .x_label_formatter(&|x| {
+            if x.abs() >= 1e6 {
+                format!("{:.1}M", x / 1e6)
+            } else if x.abs() >= 1e3 {
+                format!("{:.0}k", x / 1e3)
+            } else {
+                format!("{x:.0}")
+            }
+        })
+        .draw()
+        .map_err(|e| e.to_string())?;
+    for (i, line) in panel.lines.iter().enumerate() {
+        let colour = COLOURS[i % COLOURS.len()];
+        if !line.band.is_empty() {
+            let mut poly: Vec<(f64, f64)> = line.band.iter().map(|b| (b.0, b.2)).collect();
+            poly.extend(line.band.iter().rev().map(|b| (b.0, b.1)));
+            chart
+                .draw_series(std::iter::once(Polygon::new(poly, colour.mix(0.2).filled())))
+                .map_err(|e| e.to_string())?;
+        }
+        let series = chart
+            .draw_series(LineSeries::new(line.points.iter().copied(), colour.stroke_width(2)))
+            .map_err(|e| e.to_string())?;
+        if !line.label.is_empty() {
+            series
+                .label(line.label.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour));
+        }
+    }
+    if panel.lines.iter().any(|l| !l.label.is_empty()) {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+/// Draws `panels` in a grid of `cols` columns to an SVG file.
+pub fn draw_panels(path: &Path, title: &str, panels: &[Panel], cols: usize) -> Result<(), String> {
+    let rows = panels.len().div_ceil(cols.max(1));
+    let size = (420 * cols as u32, 300 * rows as u32 + 40);
+    let root = SVGBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| e.to_string())?;
+    let areas = root.split_evenly((rows, cols));
+    for (area, panel) in areas.iter().zip(panels) {
+        draw_panel(area, panel)?;
+    }
+    root.present().map_err(|e| e.to_string())
+}
+
+/// The learning curves of one run (return, success, length, entropy, losses vs env steps).
+pub fn learning_curves(path: &Path, title: &str, rows: &[MetricsRow]) -> Result<(), String> {
+    let line = |label: &str, f: &dyn Fn(&MetricsRow) -> Option<f64>| Line {
+        label: label.to_string(),
+        points: rows
+            .iter()
+            .filter_map(|r| f(r).map(|y| (r.env_steps as f64, y)))
+            .collect(),
+        band: Vec::new(),
+    };
+    let panel = |title: &str, lines: Vec<Line>| Panel {
+        title: title.to_string(),
+        x_label: "env steps".to_string(),
+        lines,
+    };
+    let panels = vec![
+        panel(
+            "mean return (last 100 episodes)",
+            vec![line("", &|r| Some(r.mean_return as f64))],
+        ),
+        panel(
+            "success rate",
+            vec![
+                line("training (stochastic)", &|r| Some(r.success_rate as f64)),
+                line("held-out (deterministic)", &|r| {
+                    r.eval_success_rate.map(|v| v as f64)
+                }),
+            ],
+        ),
+        panel(
+            "episode length",
+            vec![line("", &|r| Some(r.mean_length as f64))],
+        ),
+        panel("entropy", vec![line("", &|r| Some(r.stats.entropy as f64))]),
+        panel(
+            "policy loss",
+            vec![line("", &|r| Some(r.stats.policy_loss as f64))],
+        ),
+        panel(
+            "value loss",
+            vec![line("", &|r| Some(r.stats.value_loss as f64))],
+        ),
+    ];
+    draw_panels(path, title, &panels, 3)
+}

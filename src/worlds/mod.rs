@@ -1,0 +1,129 @@
+//! Worlds: one small Gymnasium-style interface, the vectorised runner, one module per world.
+
+pub mod landing2d;
+mod vec_env;
+
+pub use vec_env::{EpisodeRecord, VecEnv};
+
+use crate::config::{Config, EnvName};
+
+/// The most named reward terms any world reports.
+pub const MAX_REWARD_TERMS: usize = 8;
+
+/// What kind of action a world takes. Actions travel as `f32` slices of length
+/// [`ActionSpace::width`]: bits as 0/1, throttles as values, a discrete choice as its index.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ActionSpace {
+    /// `n` independent on/off switches (Bernoulli policy).
+    MultiBinary(usize),
+    /// Continuous values, each clipped to `[low[i], high[i]]` (Gaussian policy).
+    Box {
+        /// Lower bounds.
+        low: Vec<f32>,
+        /// Upper bounds.
+        high: Vec<f32>,
+    },
+    /// One of `n` choices (categorical policy).
+    Discrete(usize),
+}
+
+impl ActionSpace {
+    /// Floats per action.
+    pub fn width(&self) -> usize {
+        match self {
+            ActionSpace::MultiBinary(n) => *n,
+            ActionSpace::Box { low, .. } => low.len(),
+            ActionSpace::Discrete(_) => 1,
+        }
+    }
+}
+
+/// How an episode ended (SPEC 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Outcome {
+    /// Touched down gently and upright on the platform.
+    Landed,
+    /// Touched the ground or the platform in any other way.
+    Crashed,
+    /// Left the world's bounds.
+    OutOfBounds,
+    /// The tank ran dry.
+    OutOfFuel,
+    /// Hit an obstacle.
+    Collided,
+    /// Reached the goal (target sequence, waypoint).
+    Reached,
+    /// Hit the time limit.
+    Timeout,
+}
+
+impl Outcome {
+    /// Every outcome, in the order reports list them.
+    pub const ALL: [Outcome; 7] = [
+        Outcome::Landed,
+        Outcome::Crashed,
+        Outcome::OutOfBounds,
+        Outcome::OutOfFuel,
+        Outcome::Collided,
+        Outcome::Reached,
+        Outcome::Timeout,
+    ];
+
+    /// Snake-case name used in reports and JSON.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Landed => "landed",
+            Outcome::Crashed => "crashed",
+            Outcome::OutOfBounds => "out_of_bounds",
+            Outcome::OutOfFuel => "out_of_fuel",
+            Outcome::Collided => "collided",
+            Outcome::Reached => "reached",
+            Outcome::Timeout => "timeout",
+        }
+    }
+}
+
+/// Side information of one step: the reward broken into named terms, and how the episode ended.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Info {
+    /// Value of each term named by [`World::reward_terms`], in that order; they sum to the reward.
+    pub terms: [f32; MAX_REWARD_TERMS],
+    /// Set on the last step of an episode.
+    pub outcome: Option<Outcome>,
+    /// Whether the episode (when it ended on this step) counts as a success.
+    pub success: bool,
+}
+
+/// The result of one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    /// Reward of the transition.
+    pub reward: f32,
+    /// A real end (landing, crash): do not bootstrap.
+    pub terminated: bool,
+    /// The time limit: bootstrap from the final observation.
+    pub truncated: bool,
+    /// Reward terms and outcome.
+    pub info: Info,
+}
+
+/// A simulated world in the Gymnasium style. Same seed, same trajectory.
+pub trait World: Send {
+    /// Values per observation.
+    fn obs_dim(&self) -> usize;
+    /// The action space.
+    fn action_space(&self) -> ActionSpace;
+    /// Names of the reward terms reported in [`Info::terms`].
+    fn reward_terms(&self) -> &'static [&'static str];
+    /// Starts a new episode drawn from `seed`, writing the first observation into `obs`.
+    fn reset(&mut self, seed: u64, obs: &mut [f32]);
+    /// Advances one control step with `action`, writing the next observation into `obs`.
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step;
+}
+
+/// Builds one world of the kind the config names.
+pub fn make_world(config: &Config) -> Box<dyn World> {
+    match config.env.name {
+        EnvName::Landing2d => Box::new(landing2d::Landing2d::new(config.landing2d.clone())),
+    }
+}

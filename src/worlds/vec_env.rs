@@ -1,0 +1,179 @@
+//! Many copies of a world stepped side by side, with one documented autoreset rule.
+//!
+//! **Autoreset rule** (the Stable-Baselines3 one): when a world's episode ends inside
+//! [`VecEnv::step`], its last observation is copied to [`VecEnv::final_obs`] and the world is
+//! reset at once, so [`VecEnv::obs`] always holds observations the policy can act on. Truncated
+//! episodes are bootstrapped by the algorithms from `final_obs`; terminated ones are not.
+//!
+//! Episode seeds come from the vector's own seeded generator, drawn in world order, so a run is
+//! the same whether the worlds step on one thread or many.
+
+use super::{ActionSpace, Info, Outcome, Step, World};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// One finished episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeRecord {
+    /// Undiscounted sum of rewards.
+    pub ret: f32,
+    /// Control steps taken.
+    pub length: u32,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Whether it counts as a success.
+    pub success: bool,
+}
+
+/// A batch of worlds of one kind.
+pub struct VecEnv {
+    worlds: Vec<Box<dyn World>>,
+    obs_dim: usize,
+    action_space: ActionSpace,
+    /// Current observations, `num_envs × obs_dim`, row-major.
+    pub obs: Vec<f32>,
+    /// Last observation of the episode that ended at the latest step, per world (valid where
+    /// `dones[i]`).
+    pub final_obs: Vec<f32>,
+    /// Results of the latest step, per world.
+    pub steps: Vec<Step>,
+    returns: Vec<f32>,
+    lengths: Vec<u32>,
+    finished: Vec<EpisodeRecord>,
+    rng: ChaCha8Rng,
+    pool: Option<Arc<rayon::ThreadPool>>,
+}
+
+impl VecEnv {
+    /// Wraps `worlds` (all of one kind) and resets each from seeds drawn from `seed`.
+    pub fn new(worlds: Vec<Box<dyn World>>, seed: u64) -> VecEnv {
+        assert!(!worlds.is_empty(), "a VecEnv needs at least one world");
+        let obs_dim = worlds[0].obs_dim();
+        let action_space = worlds[0].action_space();
+        let n = worlds.len();
+        let mut env = VecEnv {
+            worlds,
+            obs_dim,
+            action_space,
+            obs: vec![0.0; n * obs_dim],
+            final_obs: vec![0.0; n * obs_dim],
+            steps: vec![
+                Step {
+                    reward: 0.0,
+                    terminated: false,
+                    truncated: false,
+                    info: Info::default(),
+                };
+                n
+            ],
+            returns: vec![0.0; n],
+            lengths: vec![0; n],
+            finished: Vec::new(),
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            pool: None,
+        };
+        for i in 0..n {
+            let s = env.rng.random::<u64>();
+            env.worlds[i].reset(s, &mut env.obs[i * obs_dim..(i + 1) * obs_dim]);
+        }
+        env
+    }
+
+    /// Steps the worlds on `pool` (in parallel) instead of the calling thread.
+    pub fn with_pool(mut self, pool: Arc<rayon::ThreadPool>) -> VecEnv {
+        self.pool = Some(pool);
+        self
+    }
+
+    /// Number of worlds.
+    pub fn num_envs(&self) -> usize {
+        self.worlds.len()
+    }
+
+    /// Values per observation.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    /// The worlds' action space.
+    pub fn action_space(&self) -> &ActionSpace {
+        &self.action_space
+    }
+
+    /// Names of the reward terms.
+    pub fn reward_terms(&self) -> &'static [&'static str] {
+        self.worlds[0].reward_terms()
+    }
+
+    /// Whether world `i`'s episode ended at the latest step.
+    pub fn done(&self, i: usize) -> bool {
+        self.steps[i].terminated || self.steps[i].truncated
+    }
+
+    /// Steps every world with its slice of `actions` (`num_envs × action width`), resetting
+    /// the ones whose episode ended (see the module's autoreset rule).
+    pub fn step(&mut self, actions: &[f32]) {
+        let d = self.obs_dim;
+        let w = self.action_space.width();
+        assert_eq!(actions.len(), self.worlds.len() * w, "one action per world");
+        let work = |(((world, obs), step), action): (
+            ((&mut Box<dyn World>, &mut [f32]), &mut Step),
+            &[f32],
+        )| {
+            *step = world.step(action, obs);
+        };
+        let worlds = &mut self.worlds;
+        let obs = &mut self.obs;
+        let steps = &mut self.steps;
+        match &self.pool {
+            Some(pool) if worlds.len() > 1 => pool.install(|| {
+                worlds
+                    .par_iter_mut()
+                    .zip(obs.par_chunks_mut(d))
+                    .zip(steps.par_iter_mut())
+                    .zip(actions.par_chunks(w))
+                    .for_each(work)
+            }),
+            _ => worlds
+                .iter_mut()
+                .zip(obs.chunks_mut(d))
+                .zip(steps.iter_mut())
+                .zip(actions.chunks(w))
+                .for_each(work),
+        }
+        for i in 0..self.worlds.len() {
+            let step = self.steps[i];
+            self.returns[i] += step.reward;
+            self.lengths[i] += 1;
+            if step.terminated || step.truncated {
+                let row = i * d..(i + 1) * d;
+                self.final_obs[row.clone()].copy_from_slice(&self.obs[row.clone()]);
+                self.finished.push(EpisodeRecord {
+                    ret: self.returns[i],
+                    length: self.lengths[i],
+                    outcome: step.info.outcome.unwrap_or(Outcome::Timeout),
+                    success: step.info.success,
+                });
+                self.returns[i] = 0.0;
+                self.lengths[i] = 0;
+                let s = self.rng.random::<u64>();
+                self.worlds[i].reset(s, &mut self.obs[row]);
+            }
+        }
+    }
+
+    /// Episodes finished since the last call.
+    pub fn take_finished(&mut self) -> Vec<EpisodeRecord> {
+        std::mem::take(&mut self.finished)
+    }
+
+    /// Resets world `i` from `seed` (used by evaluation to pick episodes exactly).
+    pub fn reset_world(&mut self, i: usize, seed: u64) {
+        let d = self.obs_dim;
+        self.returns[i] = 0.0;
+        self.lengths[i] = 0;
+        self.worlds[i].reset(seed, &mut self.obs[i * d..(i + 1) * d]);
+    }
+}
