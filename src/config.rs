@@ -307,8 +307,10 @@ impl Default for Landing2dConfig {
     }
 }
 
-/// `[landing2d.progress]`: r = γ_Φ·Φ(s') − Φ(s) + terminal, Φ = −(k_d·d + k_v·v + k_a·|θ|) on
-/// normalised distance to the resting point (/8 m), speed (/6 m/s) and tilt (/π).
+/// `[landing2d.progress]`: r = γ_Φ·Φ(s') − Φ(s) + terminal, Φ = −(k_d·d + k_v·v + k_a·|θ|) with
+/// d the distance (m) from the drone's centre to its resting point on the platform, v the speed
+/// (m/s) and θ the tilt (rad). (On the observation's normalised units the shaping is 8× weaker
+/// and PPO was measured to settle into hovering: 0% landed after 0.9M steps.)
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ProgressReward {

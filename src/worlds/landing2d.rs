@@ -161,9 +161,9 @@ impl Landing2d {
     fn potential_of(&self, s: &DroneState) -> f32 {
         let p = &self.cfg.progress;
         let rest_y = self.platform_top() + DRONE_HALF.1;
-        let d = ((s.x - self.platform.0).powi(2) + (s.y - rest_y).powi(2)).sqrt() / WIDTH;
-        let speed = (s.vx * s.vx + s.vy * s.vy).sqrt() / 6.0;
-        -(p.k_distance * d + p.k_speed * speed + p.k_tilt * s.angle.abs() / PI)
+        let d = ((s.x - self.platform.0).powi(2) + (s.y - rest_y).powi(2)).sqrt();
+        let speed = (s.vx * s.vx + s.vy * s.vy).sqrt();
+        -(p.k_distance * d + p.k_speed * speed + p.k_tilt * s.angle.abs())
     }
 
     fn write_obs(&self, obs: &mut [f32]) {
