@@ -21,14 +21,14 @@ pub const TABLE_FORMAT: &str = "flightschool-table/1";
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
     /// Opening, reading or writing failed.
-    #[error("{path}: {what}: {source}")]
+    #[error("{path}: {what}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// What was being done.
         what: &'static str,
         /// The OS error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Not a complete safetensors file (truncated or corrupt).
     #[error("{path}: not a complete safetensors file (truncated or corrupt: {detail})")]
@@ -97,10 +97,10 @@ pub fn write_atomic(
     metadata: HashMap<String, String>,
 ) -> Result<(), CheckpointError> {
     let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
-    let io = |what, source| CheckpointError::Io {
+    let io = |what, error| CheckpointError::Io {
         path: path.to_path_buf(),
         what,
-        source,
+        error,
     };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| io("cannot create folder", e))?;
@@ -109,7 +109,7 @@ pub fn write_atomic(
         CheckpointError::Io {
             path: tmp.clone(),
             what: "cannot write",
-            source: std::io::Error::other(e.to_string()),
+            error: std::io::Error::other(e.to_string()),
         }
     })?;
     std::fs::rename(&tmp, path).map_err(|e| io("cannot rename temporary file into place", e))
@@ -122,17 +122,22 @@ pub fn save_policy(
     config: &Config,
     env_steps: u64,
 ) -> Result<(), CheckpointError> {
-    let tensors = policy.named_tensors().map_err(|e| CheckpointError::Tensor {
-        path: path.to_path_buf(),
-        name: "*".into(),
-        detail: e.to_string(),
-    })?;
+    let tensors = policy
+        .named_tensors()
+        .map_err(|e| CheckpointError::Tensor {
+            path: path.to_path_buf(),
+            name: "*".into(),
+            detail: e.to_string(),
+        })?;
     let mut meta = HashMap::new();
     meta.insert("format".into(), POLICY_FORMAT.into());
     meta.insert("env".into(), config.env.name.as_str().into());
     meta.insert("algo".into(), config.train.algo.as_str().into());
     meta.insert("obs_dim".into(), policy.obs_dim.to_string());
-    meta.insert("action".into(), action_json(&policy.action_space).to_string());
+    meta.insert(
+        "action".into(),
+        action_json(&policy.action_space).to_string(),
+    );
     meta.insert("architecture".into(), policy.describe().to_string());
     meta.insert("config".into(), config.to_toml());
     meta.insert("env_steps".into(), env_steps.to_string());
@@ -146,7 +151,7 @@ pub fn read(path: &Path, expected_format: &str) -> Result<Checkpoint, Checkpoint
     let bytes = std::fs::read(path).map_err(|e| CheckpointError::Io {
         path: path.to_path_buf(),
         what: "cannot read checkpoint",
-        source: e,
+        error: e,
     })?;
     let st = SafeTensors::deserialize(&bytes).map_err(|e| CheckpointError::Corrupt {
         path: path.to_path_buf(),

@@ -28,6 +28,18 @@ pub enum Command {
     Eval(EvalArgs),
     /// Show a checkpoint's metadata and tensor shapes.
     Inspect(InspectArgs),
+    /// Print a policy's action distribution and value for observations read from a JSON file.
+    Act(ActArgs),
+}
+
+/// Arguments of `act`.
+#[derive(Debug, clap::Args)]
+pub struct ActArgs {
+    /// The checkpoint.
+    pub checkpoint: PathBuf,
+    /// JSON file holding a list of raw observations (each a list of numbers).
+    #[arg(long)]
+    pub obs: PathBuf,
 }
 
 /// Arguments of `train`.
@@ -65,8 +77,18 @@ pub struct TrainArgs {
 /// Arguments of `eval`.
 #[derive(Debug, clap::Args)]
 pub struct EvalArgs {
-    /// The checkpoint.
-    pub checkpoint: PathBuf,
+    /// The checkpoint (omit with --random).
+    #[arg(required_unless_present = "random")]
+    pub checkpoint: Option<PathBuf>,
+    /// Evaluate a uniformly random policy instead (the baseline), in the world of --config.
+    #[arg(long, conflicts_with = "checkpoint")]
+    pub random: bool,
+    /// With --random: the config whose world to use (default: the embedded default).
+    #[arg(long, requires = "random")]
+    pub config: Option<PathBuf>,
+    /// With --random: override a config value (repeatable).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE", requires = "random")]
+    pub set: Vec<String>,
     /// Episodes to run.
     #[arg(long, default_value_t = 200)]
     pub episodes: usize,
@@ -114,6 +136,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Train(args) => run_train(args),
         Command::Eval(args) => run_eval(args),
         Command::Inspect(args) => run_inspect(args),
+        Command::Act(args) => run_act(args),
     }
 }
 
@@ -145,7 +168,11 @@ fn run_train(args: TrainArgs) -> Result<()> {
     let dir = report.run_dir.display();
     println!(
         "{} after {} env steps in {:.1} s ({:.0} steps/s)",
-        if report.interrupted { "stopped" } else { "done" },
+        if report.interrupted {
+            "stopped"
+        } else {
+            "done"
+        },
         report.env_steps,
         report.wall_s,
         report.env_steps as f64 / report.wall_s.max(1e-9)
@@ -162,14 +189,24 @@ fn run_train(args: TrainArgs) -> Result<()> {
 }
 
 fn run_eval(args: EvalArgs) -> Result<()> {
-    let (mut policy, config, _) = load_policy(&args.checkpoint)?;
     let opts = EvalOptions {
         episodes: args.episodes.max(1),
         seed: args.seed,
-        stochastic: args.stochastic,
+        stochastic: args.stochastic || args.random,
         num_envs: 16,
     };
-    let report = evaluate(&mut policy, &config, &opts)?;
+    let (config, report) = match &args.checkpoint {
+        Some(path) => {
+            let (mut policy, config, _) = load_policy(path)?;
+            let report = evaluate(&mut policy, &config, &opts)?;
+            (config, report)
+        }
+        None => {
+            let config = Config::load(args.config.as_deref(), &args.set)?;
+            let results = crate::eval::run_random_episodes(&config, &opts)?;
+            (config, crate::eval::summarise(&results, &opts))
+        }
+    };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -177,7 +214,13 @@ fn run_eval(args: EvalArgs) -> Result<()> {
             "{} episodes of {} ({}): success {:.1}%, return {:.2} ± {:.2}, length {:.1}, crash {:.1}%, timeout {:.1}%",
             report.episodes,
             config.env.name.as_str(),
-            if args.stochastic { "stochastic" } else { "deterministic" },
+            if args.random {
+                "random policy"
+            } else if args.stochastic {
+                "stochastic"
+            } else {
+                "deterministic"
+            },
             100.0 * report.success_rate,
             report.mean_return,
             report.std_return,
@@ -225,5 +268,41 @@ fn run_inspect(args: InspectArgs) -> Result<()> {
             println!("    head    {h}");
         }
     }
+    Ok(())
+}
+
+fn run_act(args: ActArgs) -> Result<()> {
+    let (mut policy, _, _) = load_policy(&args.checkpoint)?;
+    let text = std::fs::read_to_string(&args.obs)
+        .map_err(|e| anyhow::anyhow!("{}: cannot read observations: {e}", args.obs.display()))?;
+    let rows: Vec<Vec<f32>> = serde_json::from_str(&text).map_err(|e| {
+        anyhow::anyhow!(
+            "{}: expected a JSON list of observations (lists of numbers): {e}",
+            args.obs.display()
+        )
+    })?;
+    if let Some((i, r)) = rows
+        .iter()
+        .enumerate()
+        .find(|(_, r)| r.len() != policy.obs_dim)
+    {
+        anyhow::bail!(
+            "{}: observation {i} has {} values, expected {}",
+            args.obs.display(),
+            r.len(),
+            policy.obs_dim
+        );
+    }
+    let raw: Vec<f32> = rows.concat();
+    let mut obs = Vec::new();
+    policy.prepare_obs(&raw, false, &mut obs);
+    let (params, values) = policy.distribution(&obs)?;
+    let key = match policy.kind {
+        crate::policy::DistKind::Bernoulli => "probs",
+        crate::policy::DistKind::Categorical => "probs",
+        crate::policy::DistKind::Gaussian => "mean_then_std",
+    };
+    let out = serde_json::json!({ "kind": policy.kind.as_str(), key: params, "value": values });
+    println!("{out}");
     Ok(())
 }

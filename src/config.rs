@@ -549,7 +549,9 @@ impl Checker<'_> {
         });
     }
     fn at_least(&mut self, key: &str, v: usize, min: usize) {
-        self.check(v >= min, key, || format!("expected an integer >= {min}, got {v}"));
+        self.check(v >= min, key, || {
+            format!("expected an integer >= {min}, got {v}")
+        });
     }
 }
 
@@ -570,14 +572,17 @@ impl Config {
             apply_override(&mut table, item)?;
         }
         let source_for = |path: &str| {
-            if overrides.iter().any(|o| o.starts_with(path) && !path.is_empty()) {
+            if overrides
+                .iter()
+                .any(|o| o.starts_with(path) && !path.is_empty())
+            {
                 format!("{source} (with --set)")
             } else {
                 source.to_string()
             }
         };
-        let config: Config = serde_path_to_error::deserialize(toml::Value::Table(table))
-            .map_err(|e| {
+        let config: Config =
+            serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
                 let path = e.path().to_string();
                 let path = if path == "." { String::new() } else { path };
                 ConfigError {
@@ -586,7 +591,10 @@ impl Config {
                     expected: e.inner().message().to_string(),
                 }
             })?;
-        config.validate(source)?;
+        config.validate(source).map_err(|mut e| {
+            e.source = source_for(&e.key);
+            e
+        })?;
         Ok(config)
     }
 
@@ -637,7 +645,12 @@ impl Config {
         c.check(
             (-20.0..=2.0).contains(&self.policy.log_std_init),
             "policy.log_std_init",
-            || format!("expected a number in [-20, 2], got {}", self.policy.log_std_init),
+            || {
+                format!(
+                    "expected a number in [-20, 2], got {}",
+                    self.policy.log_std_init
+                )
+            },
         );
 
         let l = &self.landing2d;
@@ -647,12 +660,22 @@ impl Config {
         c.check(
             l.linear_damping_per_frame > 0.0 && l.linear_damping_per_frame <= 1.0,
             "landing2d.linear_damping_per_frame",
-            || format!("expected a number in (0, 1], got {}", l.linear_damping_per_frame),
+            || {
+                format!(
+                    "expected a number in (0, 1], got {}",
+                    l.linear_damping_per_frame
+                )
+            },
         );
         c.check(
             l.angular_damping_per_frame > 0.0 && l.angular_damping_per_frame <= 1.0,
             "landing2d.angular_damping_per_frame",
-            || format!("expected a number in (0, 1], got {}", l.angular_damping_per_frame),
+            || {
+                format!(
+                    "expected a number in (0, 1], got {}",
+                    l.angular_damping_per_frame
+                )
+            },
         );
         c.positive("landing2d.fuel", l.fuel as f64);
         c.non_negative("landing2d.main_burn", l.main_burn as f64);
@@ -660,7 +683,10 @@ impl Config {
         c.at_least("landing2d.max_steps", l.max_steps as usize, 1);
         c.at_least("landing2d.substeps", l.substeps as usize, 1);
         c.positive("landing2d.landing_max_speed", l.landing_max_speed as f64);
-        c.positive("landing2d.landing_max_tilt_deg", l.landing_max_tilt_deg as f64);
+        c.positive(
+            "landing2d.landing_max_tilt_deg",
+            l.landing_max_tilt_deg as f64,
+        );
         c.unit(
             "landing2d.progress.potential_gamma",
             l.progress.potential_gamma as f64,

@@ -2,9 +2,9 @@
 
 use crate::config::Config;
 use crate::policy::ActorCritic;
-use crate::worlds::{make_world, Outcome, VecEnv};
+use crate::worlds::{make_world, ActionSpace, Outcome, VecEnv};
 use candle_core::Result;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -95,10 +95,50 @@ pub fn run_episodes(
     config: &Config,
     opts: &EvalOptions,
 ) -> Result<Vec<EpisodeResult>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5A5A);
+    let mut obs = Vec::new();
+    run_episodes_with(config, opts, &mut |raw, actions| {
+        policy.prepare_obs(raw, false, &mut obs);
+        let out = policy.act(&obs, !opts.stochastic, &mut rng)?;
+        actions.clone_from(&out.actions);
+        policy.clip_actions(actions);
+        Ok(())
+    })
+}
+
+/// Runs episodes with a uniformly random policy (each bit on with p = ½, throttles uniform in
+/// their bounds, choices uniform): the baseline a learning test must beat.
+pub fn run_random_episodes(config: &Config, opts: &EvalOptions) -> Result<Vec<EpisodeResult>> {
+    let world = make_world(config);
+    let (space, obs_dim) = (world.action_space(), world.obs_dim());
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0xA11CE);
+    run_episodes_with(config, opts, &mut |raw, actions| {
+        let n = raw.len() / obs_dim;
+        actions.clear();
+        for _ in 0..n {
+            match &space {
+                ActionSpace::MultiBinary(k) => {
+                    actions.extend((0..*k).map(|_| rng.random_bool(0.5) as u8 as f32))
+                }
+                ActionSpace::Box { low, high } => {
+                    actions.extend(low.iter().zip(high).map(|(l, h)| rng.random_range(*l..=*h)))
+                }
+                ActionSpace::Discrete(k) => actions.push(rng.random_range(0..*k) as f32),
+            }
+        }
+        Ok(())
+    })
+}
+
+/// The shared episode loop: `act(raw observations, actions out)` chooses every world's action.
+pub fn run_episodes_with(
+    config: &Config,
+    opts: &EvalOptions,
+    act: &mut dyn FnMut(&[f32], &mut Vec<f32>) -> Result<()>,
+) -> Result<Vec<EpisodeResult>> {
     let n = opts.num_envs.clamp(1, opts.episodes.max(1));
     let worlds = (0..n).map(|_| make_world(config)).collect();
     let mut env = VecEnv::new(worlds, opts.seed);
-    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5A5A);
     let mut current: Vec<Option<(u64, f32, u32)>> = vec![None; n];
     let mut next = 0u64;
     for (i, slot) in current.iter_mut().enumerate() {
@@ -110,13 +150,9 @@ pub fn run_episodes(
         }
     }
     let mut results = Vec::with_capacity(opts.episodes);
-    let mut obs = Vec::new();
     let mut actions = Vec::new();
     while current.iter().any(Option::is_some) {
-        policy.prepare_obs(&env.obs, false, &mut obs);
-        let out = policy.act(&obs, !opts.stochastic, &mut rng)?;
-        actions.clone_from(&out.actions);
-        policy.clip_actions(&mut actions);
+        act(&env.obs, &mut actions)?;
         env.step(&actions);
         for (i, slot) in current.iter_mut().enumerate() {
             let Some((s, ret, len)) = slot.as_mut() else {
@@ -157,7 +193,8 @@ pub fn summarise(results: &[EpisodeResult], opts: &EvalOptions) -> EvalReport {
         .map(|r| (r.ret as f64 - mean_return).powi(2))
         .sum::<f64>()
         / n;
-    let rate = |f: &dyn Fn(&EpisodeResult) -> bool| results.iter().filter(|r| f(r)).count() as f64 / n;
+    let rate =
+        |f: &dyn Fn(&EpisodeResult) -> bool| results.iter().filter(|r| f(r)).count() as f64 / n;
     let outcomes = Outcome::ALL
         .iter()
         .map(|&o| (o.as_str(), rate(&|r| r.outcome == o)))

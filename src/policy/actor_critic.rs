@@ -84,15 +84,19 @@ impl ActorCritic {
         let mut params = Params::new();
         let init_kind = cfg.init;
         let init_for = |last_gain: f32| {
-            move |out: usize, inp: usize, is_last: bool, mut rng: &mut dyn rand::RngCore| match init_kind
-            {
-                Init::Orthogonal => {
-                    let gain = if is_last { last_gain } else { 2f32.sqrt() };
-                    (orthogonal(out, inp, gain, &mut rng), vec![0.0; out])
-                }
-                Init::Torch => {
-                    let bound = 1.0 / (inp as f32).sqrt();
-                    (uniform(out * inp, bound, &mut rng), uniform(out, bound, &mut rng))
+            move |out: usize, inp: usize, is_last: bool, mut rng: &mut dyn rand::RngCore| {
+                match init_kind {
+                    Init::Orthogonal => {
+                        let gain = if is_last { last_gain } else { 2f32.sqrt() };
+                        (orthogonal(out, inp, gain, &mut rng), vec![0.0; out])
+                    }
+                    Init::Torch => {
+                        let bound = 1.0 / (inp as f32).sqrt();
+                        (
+                            uniform(out * inp, bound, &mut rng),
+                            uniform(out, bound, &mut rng),
+                        )
+                    }
                 }
             }
         };
@@ -115,7 +119,10 @@ impl ActorCritic {
                 &mut params,
                 &mut |o, i, l| hidden_init(o, i, l, rng),
             )?;
-            let width = *cfg.hidden.last().expect("validated: at least one hidden layer");
+            let width = *cfg
+                .hidden
+                .last()
+                .expect("validated: at least one hidden layer");
             let actor = Mlp::build(
                 "policy",
                 width,
@@ -241,10 +248,45 @@ impl ActorCritic {
             values,
         };
         for (row, action) in head.chunks(head_size).zip(out.actions.chunks_mut(width)) {
-            out.logp
-                .push(sample_row(self.kind, row, &log_std, deterministic, rng, action));
+            out.logp.push(sample_row(
+                self.kind,
+                row,
+                &log_std,
+                deterministic,
+                rng,
+                action,
+            ));
         }
         Ok(out)
+    }
+
+    /// Distribution parameters for normalised observations, outside the graph: per row the
+    /// probabilities (Bernoulli: sigmoid of each logit; categorical: softmax) or, for Gaussian
+    /// policies, the means followed by the standard deviations; and V(s).
+    pub fn distribution(&self, obs: &[f32]) -> Result<(Vec<Vec<f32>>, Vec<f32>)> {
+        let batch = obs.len() / self.obs_dim;
+        let x = Tensor::from_slice(obs, (batch, self.obs_dim), &Device::Cpu)?;
+        let (head, value) = self.infer.forward(&x)?;
+        let params = match self.kind {
+            DistKind::Bernoulli => candle_nn::ops::sigmoid(&head)?,
+            DistKind::Categorical => candle_nn::ops::softmax_last_dim(&head)?,
+            DistKind::Gaussian => {
+                let std = self
+                    .infer
+                    .log_std
+                    .as_ref()
+                    .expect("a Gaussian head has a log-std")
+                    .clamp(
+                        super::distributions::LOG_STD_RANGE.0,
+                        super::distributions::LOG_STD_RANGE.1,
+                    )?
+                    .exp()?
+                    .unsqueeze(0)?
+                    .broadcast_as(head.shape())?;
+                Tensor::cat(&[&head, &std], 1)?
+            }
+        };
+        Ok((params.to_vec2()?, value.to_vec1()?))
     }
 
     /// V(s) for normalised observations, outside the graph.

@@ -1,0 +1,371 @@
+//! The command line end to end: train → eval → inspect → act → resume, Ctrl-C, and bad input
+//! (truncated, reshaped, foreign, missing checkpoints; typo'd keys and out-of-range values)
+//! answered with one clear line and a non-zero exit, never a panic.
+
+use flightschool::checkpoint::{read, write_atomic, POLICY_FORMAT};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_flightschool"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("flightschool-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A small trained run shared by the tests (trained once).
+fn run_dir() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = scratch("run");
+        let out = bin()
+            .args(["train", "--quiet", "--total-steps", "4096", "--run-dir"])
+            .arg(&dir)
+            .args(["--set", "train.eval_episodes=8"])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        dir
+    })
+}
+
+/// Asserts a failed run with exactly one line on stderr containing every `needle`.
+fn assert_one_clear_line(out: &Output, needles: &[&str]) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success(),
+        "expected failure, got success: {stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "panic: {stderr}");
+    assert!(!stderr.contains("backtrace"), "backtrace: {stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "one line: {stderr}");
+    for n in needles {
+        assert!(stderr.contains(n), "`{n}` missing from: {stderr}");
+    }
+}
+
+#[test]
+fn train_writes_the_run_directory() {
+    let dir = run_dir();
+    for f in [
+        "config.toml",
+        "metrics.csv",
+        "final.safetensors",
+        "best.safetensors",
+        "curves.svg",
+    ] {
+        assert!(dir.join(f).exists(), "{f} missing");
+    }
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    for col in [
+        "env_steps",
+        "episodes",
+        "mean_return",
+        "success_rate",
+        "mean_length",
+        "policy_loss",
+        "value_loss",
+        "entropy",
+        "approx_kl",
+        "clip_fraction",
+        "explained_variance",
+        "learning_rate",
+        "steps_per_second",
+    ] {
+        assert!(header.split(',').any(|c| c == col), "column {col}");
+    }
+    assert_eq!(
+        csv.lines().count(),
+        3,
+        "header + two PPO updates of 2048 steps"
+    );
+    let svg = std::fs::read_to_string(dir.join("curves.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("success rate"));
+}
+
+#[test]
+fn eval_reports_the_spec_json() {
+    let out = bin()
+        .arg("eval")
+        .arg(run_dir().join("final.safetensors"))
+        .args(["--episodes", "20", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in [
+        "episodes",
+        "success_rate",
+        "mean_return",
+        "std_return",
+        "mean_length",
+        "crash_rate",
+        "timeout_rate",
+    ] {
+        assert!(v.get(key).is_some(), "{key} missing from {v}");
+    }
+    assert_eq!(v["episodes"], 20);
+}
+
+#[test]
+fn inspect_shows_metadata_and_shapes() {
+    let out = bin()
+        .arg("inspect")
+        .arg(run_dir().join("final.safetensors"))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    for s in [
+        "flightschool-policy/1",
+        "landing2d",
+        "policy.0.weight",
+        "[64, 15]",
+        "value.4.weight",
+        "obs_norm.mean",
+    ] {
+        assert!(text.contains(s), "`{s}` missing from:\n{text}");
+    }
+}
+
+#[test]
+fn checkpoint_metadata_follows_the_spec() {
+    let ckpt = read(&run_dir().join("final.safetensors"), POLICY_FORMAT).unwrap();
+    for key in [
+        "format",
+        "env",
+        "algo",
+        "obs_dim",
+        "action",
+        "architecture",
+        "config",
+        "env_steps",
+        "seed",
+        "version",
+    ] {
+        assert!(ckpt.metadata.contains_key(key), "{key}");
+    }
+    let action: serde_json::Value = serde_json::from_str(&ckpt.metadata["action"]).unwrap();
+    assert_eq!(action["kind"], "bernoulli");
+    assert_eq!(action["size"], 3);
+    assert_eq!(ckpt.metadata["env_steps"], "4096");
+}
+
+#[test]
+fn resume_continues_from_the_checkpoint() {
+    let dir = scratch("resume");
+    let out = bin()
+        .args(["train", "--quiet", "--total-steps", "6144", "--run-dir"])
+        .arg(&dir)
+        .args(["--set", "train.eval_episodes=4", "--resume"])
+        .arg(run_dir().join("final.safetensors"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 2, "one more update from 4096 to 6144");
+    assert!(csv.lines().nth(1).unwrap().starts_with("6144,"));
+}
+
+#[test]
+fn ctrl_c_saves_and_exits_cleanly() {
+    let dir = scratch("ctrlc");
+    let mut child = bin()
+        .args([
+            "train",
+            "--quiet",
+            "--total-steps",
+            "100000000",
+            "--run-dir",
+        ])
+        .arg(&dir)
+        .spawn()
+        .unwrap();
+    let csv = dir.join("metrics.csv");
+    let start = std::time::Instant::now();
+    while std::fs::read_to_string(&csv).map_or(0, |s| s.lines().count()) < 3 {
+        assert!(start.elapsed().as_secs() < 60, "training never logged");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let status = child.wait().unwrap();
+    assert!(status.success(), "exit status {status:?}");
+    let ckpt = read(&dir.join("final.safetensors"), POLICY_FORMAT).unwrap();
+    assert!(ckpt.metadata["env_steps"].parse::<u64>().unwrap() >= 4096);
+}
+
+#[test]
+fn a_truncated_checkpoint_is_refused() {
+    let dir = scratch("truncated");
+    let bytes = std::fs::read(run_dir().join("final.safetensors")).unwrap();
+    let path = dir.join("torn.safetensors");
+    std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+    let out = bin().arg("eval").arg(&path).output().unwrap();
+    assert_one_clear_line(&out, &["torn.safetensors", "truncated"]);
+}
+
+#[test]
+fn a_checkpoint_with_a_wrong_tensor_shape_is_refused() {
+    let dir = scratch("shape");
+    let ckpt = read(&run_dir().join("final.safetensors"), POLICY_FORMAT).unwrap();
+    let device = candle_core::Device::Cpu;
+    let tensors = ckpt
+        .tensors
+        .iter()
+        .map(|(name, (shape, values))| {
+            let t = if name == "policy.0.weight" {
+                candle_core::Tensor::zeros((64, 14), candle_core::DType::F32, &device).unwrap()
+            } else {
+                candle_core::Tensor::from_slice(values, shape.as_slice(), &device).unwrap()
+            };
+            (name.clone(), t)
+        })
+        .collect();
+    let path = dir.join("reshaped.safetensors");
+    write_atomic(&path, tensors, ckpt.metadata.clone().into_iter().collect()).unwrap();
+    let out = bin().arg("eval").arg(&path).output().unwrap();
+    assert_one_clear_line(
+        &out,
+        &[
+            "reshaped.safetensors",
+            "policy.0.weight",
+            "[64, 14]",
+            "[64, 15]",
+        ],
+    );
+}
+
+#[test]
+fn foreign_and_missing_checkpoints_are_refused() {
+    let dir = scratch("foreign");
+    let path = dir.join("other.safetensors");
+    let t =
+        candle_core::Tensor::zeros(3, candle_core::DType::F32, &candle_core::Device::Cpu).unwrap();
+    write_atomic(&path, vec![("w".into(), t)], Default::default()).unwrap();
+    let out = bin().arg("inspect").arg(&path).output().unwrap();
+    assert_one_clear_line(
+        &out,
+        &["other.safetensors", "not a flightschool checkpoint"],
+    );
+
+    let ckpt = read(&run_dir().join("final.safetensors"), POLICY_FORMAT).unwrap();
+    let tensors = ckpt
+        .tensors
+        .iter()
+        .map(|(n, (s, v))| {
+            let t = candle_core::Tensor::from_slice(v, s.as_slice(), &candle_core::Device::Cpu);
+            (n.clone(), t.unwrap())
+        })
+        .collect::<Vec<_>>();
+    let mut meta: std::collections::HashMap<String, String> =
+        ckpt.metadata.clone().into_iter().collect();
+    meta.insert("format".into(), "flightschool-policy/9".into());
+    let path = dir.join("future.safetensors");
+    write_atomic(&path, tensors.clone(), meta.clone()).unwrap();
+    let out = bin().arg("eval").arg(&path).output().unwrap();
+    assert_one_clear_line(
+        &out,
+        &["future.safetensors", "version", "flightschool-policy/9"],
+    );
+
+    meta.insert("format".into(), POLICY_FORMAT.into());
+    meta.insert("env".into(), "targets2d".into());
+    let path = dir.join("elsewhere.safetensors");
+    write_atomic(&path, tensors, meta).unwrap();
+    let out = bin().arg("eval").arg(&path).output().unwrap();
+    assert_one_clear_line(&out, &["elsewhere.safetensors", "world"]);
+
+    let out = bin()
+        .arg("eval")
+        .arg(dir.join("nothing-here.safetensors"))
+        .output()
+        .unwrap();
+    assert_one_clear_line(&out, &["nothing-here.safetensors", "cannot read"]);
+}
+
+fn train_with_config(name: &str, text: &str) -> Output {
+    let dir = scratch(name);
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    bin()
+        .args(["train", "--quiet", "--config"])
+        .arg(&path)
+        .arg("--run-dir")
+        .arg(dir.join("run"))
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn a_typo_in_a_config_key_is_refused() {
+    let out = train_with_config("typo", "[ppo]\nlerning_rate = 1e-3\n");
+    assert_one_clear_line(&out, &["typo.toml", "ppo", "lerning_rate", "learning_rate"]);
+}
+
+#[test]
+fn a_negative_learning_rate_is_refused() {
+    let out = train_with_config("negative", "[ppo]\nlearning_rate = -0.001\n");
+    assert_one_clear_line(
+        &out,
+        &["negative.toml", "ppo.learning_rate", "> 0", "-0.001"],
+    );
+}
+
+#[test]
+fn wrong_types_bad_toml_and_bad_overrides_are_refused() {
+    let out = train_with_config("wrongtype", "[env]\nnum_envs = \"eight\"\n");
+    assert_one_clear_line(&out, &["wrongtype.toml", "env.num_envs"]);
+    let out = train_with_config("badtoml", "[ppo\nclip = 0.2\n");
+    assert_one_clear_line(&out, &["badtoml.toml", "TOML", "line 1"]);
+    let out = bin()
+        .args(["train", "--quiet", "--set", "ppo.clip=-1"])
+        .output()
+        .unwrap();
+    assert_one_clear_line(&out, &["ppo.clip", "> 0"]);
+    let out = bin()
+        .args(["train", "--quiet", "--env", "mars"])
+        .output()
+        .unwrap();
+    assert_one_clear_line(&out, &["env.name", "mars"]);
+    let out = bin()
+        .args(["train", "--quiet", "--config", "no/such/file.toml"])
+        .output()
+        .unwrap();
+    assert_one_clear_line(&out, &["no/such/file.toml", "cannot read"]);
+}
+
+#[test]
+fn every_config_file_loads() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/configs")).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        if path.extension().is_some_and(|e| e == "toml") && !name.starts_with("sweep") {
+            flightschool::config::Config::load(Some(&path), &[]).unwrap_or_else(|e| panic!("{e}"));
+            n += 1;
+        }
+    }
+    assert!(n >= 5, "found {n} configs");
+}
