@@ -30,6 +30,22 @@ pub enum Command {
     Inspect(InspectArgs),
     /// Print a policy's action distribution and value for observations read from a JSON file.
     Act(ActArgs),
+    /// Measure throughput: the world alone, the policy forward, the update, training end to end.
+    Bench(BenchArgs),
+}
+
+/// Arguments of `bench`.
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Config to benchmark (default: the embedded default).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Override a config value (repeatable).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Training updates to time.
+    #[arg(long, default_value_t = 20)]
+    pub updates: usize,
 }
 
 /// Arguments of `act`.
@@ -137,6 +153,11 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Eval(args) => run_eval(args),
         Command::Inspect(args) => run_inspect(args),
         Command::Act(args) => run_act(args),
+        Command::Bench(args) => {
+            let config = Config::load(args.config.as_deref(), &args.set)?;
+            crate::bench::run_and_print(&config, args.updates.max(1))?;
+            Ok(())
+        }
     }
 }
 

@@ -5,6 +5,7 @@
 //! loop in [`train`] → [`metrics`], [`checkpoint`]s and [`plot`]s. [`eval`] runs held-out episodes.
 
 pub mod algos;
+pub mod bench;
 pub mod checkpoint;
 pub mod cli;
 pub mod config;

@@ -59,7 +59,7 @@ fn draw_panel(area: &DrawingArea<SVGBackend, Shift>, panel: &Panel) -> Result<()
     if !x0.is_finite() || !y0.is_finite() {
         return Ok(());
     }
-    let pad = ((y1 - y0) * 0.05).max(1e-6);
+    let pad = ((y1 - y0) * 0.05).max(1e-3 * y0.abs().max(y1.abs()).max(1.0));
     let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
     let mut chart = ChartBuilder::on(area)
         .caption(&panel.title, ("sans-serif", 18))

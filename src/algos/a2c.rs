@@ -3,7 +3,7 @@
 use super::optim::Optim;
 use super::ppo::gather_rows;
 use super::rollout::Rollout;
-use super::{explained_variance, Algorithm, Update, UpdateStats};
+use super::{explained_variance, Algorithm, Profile, Update, UpdateStats};
 use crate::config::A2cConfig;
 use crate::policy::ActorCritic;
 use crate::worlds::VecEnv;
@@ -15,6 +15,7 @@ pub struct A2c {
     cfg: A2cConfig,
     optim: Optim,
     rollout: Rollout,
+    loss_forward: std::time::Duration,
 }
 
 impl A2c {
@@ -25,6 +26,7 @@ impl A2c {
             cfg,
             optim,
             rollout: Rollout::default(),
+            loss_forward: std::time::Duration::ZERO,
         })
     }
 }
@@ -49,6 +51,7 @@ impl Algorithm for A2c {
             .collect(env, policy, rng, c.n_steps, c.gamma, c.gae_lambda)?;
         let r = &self.rollout;
         let n = r.len();
+        let t_loss = std::time::Instant::now();
         let all: Vec<usize> = (0..n).collect();
         let obs = gather_rows(&r.obs, policy.obs_dim, &all)?;
         let actions = gather_rows(&r.actions, policy.action_width(), &all)?;
@@ -65,6 +68,7 @@ impl Algorithm for A2c {
         let ent = entropy.mean_all()?;
         let loss = ((&pg_loss - (&ent * c.ent_coef as f64)?)? + (&v_loss * c.value_coef as f64)?)?;
         let vars = policy.vars();
+        self.loss_forward += t_loss.elapsed();
         let norm = self
             .optim
             .backward_clip_step(&loss, &vars, c.max_grad_norm)?;
@@ -82,5 +86,11 @@ impl Algorithm for A2c {
                 grad_norm: norm,
             },
         })
+    }
+
+    fn profile(&self) -> Profile {
+        let mut p = self.rollout.profile.add(&self.optim.profile);
+        p.loss_forward = self.loss_forward;
+        p
     }
 }

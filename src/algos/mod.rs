@@ -12,6 +12,7 @@ use crate::config::{AlgoName, Config};
 use crate::policy::ActorCritic;
 use crate::worlds::{EpisodeRecord, VecEnv};
 use candle_core::Result;
+use std::time::Duration;
 use rand_chacha::ChaCha8Rng;
 
 /// What one update learned and measured (the SPEC 4 per-update metrics that are not episode
@@ -36,6 +37,37 @@ pub struct UpdateStats {
     pub grad_norm: f32,
 }
 
+/// Where an algorithm's time went, accumulated since it was built (for `flightschool bench`).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Profile {
+    /// Stepping the worlds (rapier).
+    pub physics: Duration,
+    /// The batched policy forward and sampling during rollouts.
+    pub policy_act: Duration,
+    /// Building the loss (forward pass in the graph) during updates.
+    pub loss_forward: Duration,
+    /// Back-propagation.
+    pub backward: Duration,
+    /// Gradient-norm computation and clipping.
+    pub grad_clip: Duration,
+    /// The optimiser's step.
+    pub optimizer: Duration,
+}
+
+impl Profile {
+    /// Field-wise sum.
+    pub fn add(&self, o: &Profile) -> Profile {
+        Profile {
+            physics: self.physics + o.physics,
+            policy_act: self.policy_act + o.policy_act,
+            loss_forward: self.loss_forward + o.loss_forward,
+            backward: self.backward + o.backward,
+            grad_clip: self.grad_clip + o.grad_clip,
+            optimizer: self.optimizer + o.optimizer,
+        }
+    }
+}
+
 /// The result of one update: env steps consumed, episodes finished, statistics.
 #[derive(Debug, Clone, Default)]
 pub struct Update {
@@ -58,6 +90,11 @@ pub trait Algorithm {
         rng: &mut ChaCha8Rng,
         progress: f64,
     ) -> Result<Update>;
+
+    /// Where the time went so far.
+    fn profile(&self) -> Profile {
+        Profile::default()
+    }
 }
 
 /// Builds the algorithm the config names, with its optimiser over `policy`'s variables.

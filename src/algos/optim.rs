@@ -6,12 +6,18 @@ use candle_nn::Optimizer as _;
 use candle_optimisers::adam::{Adam, ParamsAdam};
 use candle_optimisers::rmsprop::{ParamsRMSprop, RMSprop};
 use candle_optimisers::Decay;
+use super::Profile;
+use std::time::Instant;
 
-/// One of the optimisers the algorithms use.
-pub enum Optim {
-    /// Adam or AdamW.
+/// One of the optimisers the algorithms use, with the time spent in it.
+pub struct Optim {
+    kind: OptimKind,
+    /// Time spent in backward, clipping and stepping.
+    pub profile: Profile,
+}
+
+enum OptimKind {
     Adam(Adam),
-    /// RMSprop.
     RmsProp(RMSprop),
 }
 
@@ -24,7 +30,10 @@ impl Optim {
             weight_decay: (weight_decay > 0.0).then_some(Decay::DecoupledWeightDecay(weight_decay)),
             ..Default::default()
         };
-        Ok(Optim::Adam(Adam::new(vars, params)?))
+        Ok(Optim {
+            kind: OptimKind::Adam(Adam::new(vars, params)?),
+            profile: Profile::default(),
+        })
     }
 
     /// RMSprop with PyTorch semantics (ε outside the square root).
@@ -35,14 +44,17 @@ impl Optim {
             eps,
             ..Default::default()
         };
-        Ok(Optim::RmsProp(RMSprop::new(vars, params)?))
+        Ok(Optim {
+            kind: OptimKind::RmsProp(RMSprop::new(vars, params)?),
+            profile: Profile::default(),
+        })
     }
 
     /// Sets the learning rate.
     pub fn set_lr(&mut self, lr: f64) {
-        match self {
-            Optim::Adam(o) => o.set_learning_rate(lr),
-            Optim::RmsProp(o) => o.set_learning_rate(lr),
+        match &mut self.kind {
+            OptimKind::Adam(o) => o.set_learning_rate(lr),
+            OptimKind::RmsProp(o) => o.set_learning_rate(lr),
         }
     }
 
@@ -54,12 +66,19 @@ impl Optim {
         vars: &[Var],
         max_norm: f32,
     ) -> Result<f32> {
+        let t0 = Instant::now();
         let mut grads = loss.backward()?;
+        let t1 = Instant::now();
         let norm = clip_grad_norm(&mut grads, vars, max_norm)?;
-        match self {
-            Optim::Adam(o) => o.step(&grads)?,
-            Optim::RmsProp(o) => o.step(&grads)?,
+        let t2 = Instant::now();
+        match &mut self.kind {
+            OptimKind::Adam(o) => o.step(&grads)?,
+            OptimKind::RmsProp(o) => o.step(&grads)?,
         }
+        let p = &mut self.profile;
+        p.backward += t1 - t0;
+        p.grad_clip += t2 - t1;
+        p.optimizer += t2.elapsed();
         Ok(norm)
     }
 }

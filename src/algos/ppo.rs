@@ -2,7 +2,7 @@
 
 use super::optim::Optim;
 use super::rollout::Rollout;
-use super::{explained_variance, Algorithm, Update, UpdateStats};
+use super::{explained_variance, Algorithm, Profile, Update, UpdateStats};
 use crate::config::PpoConfig;
 use crate::policy::ActorCritic;
 use crate::worlds::VecEnv;
@@ -15,6 +15,7 @@ pub struct Ppo {
     cfg: PpoConfig,
     optim: Optim,
     rollout: Rollout,
+    loss_forward: std::time::Duration,
     /// Largest |ratio − 1| on the first minibatch of the first epoch of the latest update
     /// (0 up to float rounding: the policy has not moved yet).
     pub first_minibatch_ratio_dev: f32,
@@ -37,6 +38,7 @@ impl Ppo {
             cfg,
             optim,
             rollout: Rollout::default(),
+            loss_forward: std::time::Duration::ZERO,
             first_minibatch_ratio_dev: f32::NAN,
         })
     }
@@ -71,6 +73,7 @@ impl Algorithm for Ppo {
         'epochs: for epoch in 0..c.epochs {
             idx.shuffle(rng);
             for (m, mb) in idx.chunks(c.minibatch_size.min(batch)).enumerate() {
+                let t_loss = std::time::Instant::now();
                 let obs = gather_rows(&r.obs, d, mb)?;
                 let actions = gather_rows(&r.actions, w, mb)?;
                 let pick = |v: &[f32]| mb.iter().map(|&i| v[i]).collect::<Vec<f32>>();
@@ -105,6 +108,7 @@ impl Algorithm for Ppo {
                 let ent = entropy.mean_all()?;
                 let loss =
                     ((&pg_loss - (&ent * c.ent_coef as f64)?)? + (&v_loss * c.value_coef as f64)?)?;
+                self.loss_forward += t_loss.elapsed();
                 let norm = self
                     .optim
                     .backward_clip_step(&loss, &vars, c.max_grad_norm)?;
@@ -149,5 +153,11 @@ impl Algorithm for Ppo {
                 grad_norm: mean(sums.grad_norm),
             },
         })
+    }
+
+    fn profile(&self) -> Profile {
+        let mut p = self.rollout.profile.add(&self.optim.profile);
+        p.loss_forward = self.loss_forward;
+        p
     }
 }

@@ -1,6 +1,8 @@
 //! The on-policy rollout buffer over N worlds × T steps, shared by PPO and A2C.
 
 use super::gae::gae;
+use super::Profile;
+use std::time::Instant;
 use crate::policy::ActorCritic;
 use crate::worlds::{EpisodeRecord, VecEnv};
 use candle_core::Result;
@@ -29,6 +31,8 @@ pub struct Rollout {
     pub advantages: Vec<f32>,
     /// Value targets (advantages + values).
     pub returns: Vec<f32>,
+    /// Time spent stepping worlds and acting.
+    pub profile: Profile,
     scratch: Vec<f32>,
 }
 
@@ -69,12 +73,16 @@ impl Rollout {
         let mut final_rows = Vec::new();
         let mut final_norm = Vec::new();
         for _ in 0..n_steps {
+            let t0 = Instant::now();
             policy.prepare_obs(&env.obs, true, &mut self.scratch);
             self.obs.extend_from_slice(&self.scratch);
             let out = policy.act(&self.scratch, false, rng)?;
             env_actions.copy_from_slice(&out.actions);
             policy.clip_actions(&mut env_actions);
+            let t1 = Instant::now();
             env.step(&env_actions);
+            self.profile.policy_act += t1 - t0;
+            self.profile.physics += t1.elapsed();
             self.actions.extend_from_slice(&out.actions);
             self.logp.extend_from_slice(&out.logp);
             self.values.extend_from_slice(&out.values);

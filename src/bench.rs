@@ -1,0 +1,211 @@
+//! Throughput benchmarks (`flightschool bench`, `cargo bench`): the world alone, the policy
+//! forward, the update alone and end-to-end training, with a profile of where training time goes.
+
+use crate::algos::{make_algorithm, Profile};
+use crate::config::Config;
+use crate::train::build;
+use crate::worlds::{make_world, ActionSpace, VecEnv};
+use anyhow::Result;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// One line of the benchmark table.
+#[derive(Debug, Clone)]
+pub struct BenchRow {
+    /// What was measured.
+    pub name: String,
+    /// Env steps (or samples) per second.
+    pub per_second: f64,
+    /// What `per_second` counts.
+    pub unit: &'static str,
+}
+
+fn random_actions(space: &ActionSpace, n: usize, rng: &mut impl Rng, out: &mut Vec<f32>) {
+    out.clear();
+    for _ in 0..n {
+        match space {
+            ActionSpace::MultiBinary(k) => out.extend((0..*k).map(|_| rng.random_bool(0.5) as u8 as f32)),
+            ActionSpace::Box { low, high } => {
+                out.extend(low.iter().zip(high).map(|(l, h)| rng.random_range(*l..=*h)))
+            }
+            ActionSpace::Discrete(k) => out.push(rng.random_range(0..*k) as f32),
+        }
+    }
+}
+
+/// Env steps per second of `num_envs` worlds stepped with random actions for about `budget`.
+pub fn world_throughput(config: &Config, num_envs: usize, threads: usize, budget: Duration) -> f64 {
+    let worlds = (0..num_envs).map(|_| make_world(config)).collect();
+    let mut env = VecEnv::new(worlds, 1);
+    if threads > 1 {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a thread pool");
+        env = env.with_pool(Arc::new(pool));
+    }
+    let space = env.action_space().clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let mut actions = Vec::new();
+    let start = Instant::now();
+    let mut steps = 0u64;
+    while start.elapsed() < budget {
+        for _ in 0..64 {
+            random_actions(&space, num_envs, &mut rng, &mut actions);
+            env.step(&actions);
+        }
+        steps += 64 * num_envs as u64;
+    }
+    steps as f64 / start.elapsed().as_secs_f64()
+}
+
+/// Batched policy forwards (with sampling) per second at `batch` rows.
+pub fn act_throughput(config: &Config, batch: usize, budget: Duration) -> Result<f64> {
+    let (policy, env, mut rng) = build(config)?;
+    let obs: Vec<f32> = env.obs.iter().cycle().take(batch * env.obs_dim()).copied().collect();
+    let start = Instant::now();
+    let mut calls = 0u64;
+    while start.elapsed() < budget {
+        for _ in 0..64 {
+            policy.act(&obs, false, &mut rng)?;
+        }
+        calls += 64;
+    }
+    Ok(calls as f64 / start.elapsed().as_secs_f64())
+}
+
+/// Result of an end-to-end training measurement.
+#[derive(Debug, Clone)]
+pub struct TrainBench {
+    /// Env steps trained.
+    pub env_steps: u64,
+    /// Wall time.
+    pub wall: Duration,
+    /// CPU time used (user + system), when known.
+    pub cpu: Option<Duration>,
+    /// Where the time went.
+    pub profile: Profile,
+}
+
+/// CPU time this process has used (user + system), from `/proc/self/stat`; `None` elsewhere.
+/// On a busy machine, env steps per CPU-second is the figure that other processes do not bend.
+pub fn process_cpu_time() -> Option<Duration> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let after = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = after.split_whitespace().collect();
+    let ticks: u64 = f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?;
+    Some(Duration::from_millis(ticks * 10))
+}
+
+/// Trains `updates` updates of `config` (after one warm-up update) and profiles them.
+pub fn train_throughput(config: &Config, updates: usize) -> Result<TrainBench> {
+    let (mut policy, mut env, mut rng) = build(config)?;
+    let mut algo = make_algorithm(config, &policy)?;
+    algo.update(&mut env, &mut policy, &mut rng, 0.0)?;
+    let before = algo.profile();
+    let cpu0 = process_cpu_time();
+    let start = Instant::now();
+    let mut env_steps = 0;
+    for i in 0..updates {
+        let u = algo.update(&mut env, &mut policy, &mut rng, i as f64 / updates as f64)?;
+        env_steps += u.env_steps;
+    }
+    let wall = start.elapsed();
+    let cpu = process_cpu_time().zip(cpu0).map(|(a, b)| a.saturating_sub(b));
+    let after = algo.profile();
+    let d = |a: Duration, b: Duration| a.saturating_sub(b);
+    Ok(TrainBench {
+        env_steps,
+        wall,
+        cpu,
+        profile: Profile {
+            physics: d(after.physics, before.physics),
+            policy_act: d(after.policy_act, before.policy_act),
+            loss_forward: d(after.loss_forward, before.loss_forward),
+            backward: d(after.backward, before.backward),
+            grad_clip: d(after.grad_clip, before.grad_clip),
+            optimizer: d(after.optimizer, before.optimizer),
+        },
+    })
+}
+
+/// Runs the whole suite for `config` and prints it as a Markdown table.
+pub fn run_and_print(config: &Config, updates: usize) -> Result<Vec<BenchRow>> {
+    let budget = Duration::from_millis(1500);
+    let world = config.env.name.as_str();
+    let n = config.env.num_envs;
+    let mut rows = vec![
+        BenchRow {
+            name: format!("{world} world alone, 1 world"),
+            per_second: world_throughput(config, 1, 1, budget),
+            unit: "env steps/s",
+        },
+        BenchRow {
+            name: format!("{world} world alone, {n} worlds, 1 thread"),
+            per_second: world_throughput(config, n, 1, budget),
+            unit: "env steps/s",
+        },
+        BenchRow {
+            name: format!("{world} world alone, 64 worlds, 2 threads"),
+            per_second: world_throughput(config, 64, 2, budget),
+            unit: "env steps/s",
+        },
+    ];
+    let acts = act_throughput(config, n, budget)?;
+    rows.push(BenchRow {
+        name: format!("policy forward + sampling, batch {n}"),
+        per_second: acts * n as f64,
+        unit: "env steps/s",
+    });
+    let t = train_throughput(config, updates)?;
+    let p = &t.profile;
+    let update_time = p.loss_forward + p.backward + p.grad_clip + p.optimizer;
+    let secs = |d: Duration| d.as_secs_f64();
+    rows.push(BenchRow {
+        name: format!("{} update alone", config.train.algo.as_str()),
+        per_second: t.env_steps as f64 / secs(update_time).max(1e-9),
+        unit: "env steps/s",
+    });
+    rows.push(BenchRow {
+        name: format!(
+            "{} training end to end ({} env steps)",
+            config.train.algo.as_str(),
+            t.env_steps
+        ),
+        per_second: t.env_steps as f64 / secs(t.wall),
+        unit: "env steps/s",
+    });
+    if let Some(cpu) = t.cpu {
+        rows.push(BenchRow {
+            name: format!("{} training end to end, per CPU-second", config.train.algo.as_str()),
+            per_second: t.env_steps as f64 / secs(cpu).max(1e-9),
+            unit: "env steps/CPU-s",
+        });
+    }
+    println!("| benchmark | throughput |");
+    println!("|---|---:|");
+    for r in &rows {
+        println!("| {} | {:.0} {} |", r.name, r.per_second, r.unit);
+    }
+    let total = secs(t.wall);
+    let other = (total
+        - secs(p.physics + p.policy_act + p.loss_forward + p.backward + p.grad_clip + p.optimizer))
+        .max(0.0);
+    println!();
+    println!("| where end-to-end training time goes | share |");
+    println!("|---|---:|");
+    for (name, d) in [
+        ("physics (rapier, world stepping)", secs(p.physics)),
+        ("policy forward + sampling in rollouts", secs(p.policy_act)),
+        ("loss forward in updates", secs(p.loss_forward)),
+        ("backward", secs(p.backward)),
+        ("gradient-norm clipping", secs(p.grad_clip)),
+        ("optimiser step", secs(p.optimizer)),
+        ("other (GAE, buffers, logging)", other),
+    ] {
+        println!("| {name} | {:.1}% |", 100.0 * d / total);
+    }
+    Ok(rows)
+}

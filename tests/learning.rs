@@ -1,0 +1,71 @@
+//! Learning tests: small seeded runs of bounded length must land the drone on held-out
+//! episodes (deterministic actions) far more often than a uniformly random policy does.
+
+use flightschool::config::Config;
+use flightschool::eval::{run_random_episodes, EvalOptions};
+use flightschool::train::{train, TrainOptions};
+use std::path::Path;
+
+/// Held-out landing rate of a uniformly random policy on the episodes `train` evaluates on.
+fn random_rate(config: &Config) -> f64 {
+    let opts = EvalOptions {
+        episodes: 1000,
+        seed: config.train.seed.wrapping_add(1),
+        stochastic: true,
+        num_envs: 16,
+    };
+    let results = run_random_episodes(config, &opts).unwrap();
+    results.iter().filter(|r| r.success).count() as f64 / results.len() as f64
+}
+
+/// Trains `file` (under `configs/`) for `steps` env steps and returns (trained, random) rates.
+fn trained_and_random(file: &str, steps: u64) -> (f64, f64) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(file);
+    let overrides = [
+        format!("train.total_steps={steps}"),
+        "train.eval_every=0".to_string(),
+        "train.eval_episodes=200".to_string(),
+    ];
+    let config = Config::load(Some(&path), &overrides).unwrap();
+    let dir = std::env::temp_dir().join(format!("flightschool-learn-{}-{file}", std::process::id()));
+    let report = train(
+        &config,
+        &TrainOptions {
+            run_dir: Some(dir.clone()),
+            ..TrainOptions::default()
+        },
+    )
+    .unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    let random = random_rate(&config);
+    let trained = report.final_eval.success_rate;
+    eprintln!("{file}: {steps} env steps → held-out landing {trained:.3}, random {random:.3}");
+    (trained, random)
+}
+
+#[test]
+fn reinforce_lands_five_times_as_often_as_random() {
+    let (trained, random) = trained_and_random("landing2d-reinforce.toml", 200_000);
+    assert!(
+        trained >= (5.0 * random).max(0.02),
+        "REINFORCE landed {trained}, random {random}"
+    );
+}
+
+#[test]
+fn ppo_clearly_beats_random() {
+    let (trained, random) = trained_and_random("landing2d-ppo.toml", 300_000);
+    assert!(
+        trained >= (10.0 * random).max(0.10),
+        "PPO landed {trained}, random {random}"
+    );
+}
+
+#[test]
+fn a2c_clearly_beats_random() {
+    let (trained, random) = trained_and_random("landing2d-a2c.toml", 500_000);
+    assert!(
+        trained >= (10.0 * random).max(0.10),
+        "A2C landed {trained}, random {random}"
+    );
+}
