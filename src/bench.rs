@@ -26,7 +26,9 @@ fn random_actions(space: &ActionSpace, n: usize, rng: &mut impl Rng, out: &mut V
     out.clear();
     for _ in 0..n {
         match space {
-            ActionSpace::MultiBinary(k) => out.extend((0..*k).map(|_| rng.random_bool(0.5) as u8 as f32)),
+            ActionSpace::MultiBinary(k) => {
+                out.extend((0..*k).map(|_| rng.random_bool(0.5) as u8 as f32))
+            }
             ActionSpace::Box { low, high } => {
                 out.extend(low.iter().zip(high).map(|(l, h)| rng.random_range(*l..=*h)))
             }
@@ -64,7 +66,13 @@ pub fn world_throughput(config: &Config, num_envs: usize, threads: usize, budget
 /// Batched policy forwards (with sampling) per second at `batch` rows.
 pub fn act_throughput(config: &Config, batch: usize, budget: Duration) -> Result<f64> {
     let (policy, env, mut rng) = build(config)?;
-    let obs: Vec<f32> = env.obs.iter().cycle().take(batch * env.obs_dim()).copied().collect();
+    let obs: Vec<f32> = env
+        .obs
+        .iter()
+        .cycle()
+        .take(batch * env.obs_dim())
+        .copied()
+        .collect();
     let start = Instant::now();
     let mut calls = 0u64;
     while start.elapsed() < budget {
@@ -113,7 +121,9 @@ pub fn train_throughput(config: &Config, updates: usize) -> Result<TrainBench> {
         env_steps += u.env_steps;
     }
     let wall = start.elapsed();
-    let cpu = process_cpu_time().zip(cpu0).map(|(a, b)| a.saturating_sub(b));
+    let cpu = process_cpu_time()
+        .zip(cpu0)
+        .map(|(a, b)| a.saturating_sub(b));
     let after = algo.profile();
     let d = |a: Duration, b: Duration| a.saturating_sub(b);
     Ok(TrainBench {
@@ -179,7 +189,10 @@ pub fn run_and_print(config: &Config, updates: usize) -> Result<Vec<BenchRow>> {
     });
     if let Some(cpu) = t.cpu {
         rows.push(BenchRow {
-            name: format!("{} training end to end, per CPU-second", config.train.algo.as_str()),
+            name: format!(
+                "{} training end to end, per CPU-second",
+                config.train.algo.as_str()
+            ),
             per_second: t.env_steps as f64 / secs(cpu).max(1e-9),
             unit: "env steps/CPU-s",
         });
@@ -192,7 +205,7 @@ pub fn run_and_print(config: &Config, updates: usize) -> Result<Vec<BenchRow>> {
     let total = secs(t.wall);
     let other = (total
         - secs(p.physics + p.policy_act + p.loss_forward + p.backward + p.grad_clip + p.optimizer))
-        .max(0.0);
+    .max(0.0);
     println!();
     println!("| where end-to-end training time goes | share |");
     println!("|---|---:|");

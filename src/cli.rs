@@ -32,6 +32,34 @@ pub enum Command {
     Act(ActArgs),
     /// Measure throughput: the world alone, the policy forward, the update, training end to end.
     Bench(BenchArgs),
+    /// Run a grid of configs × settings × seeds in parallel and summarise it.
+    Sweep(SweepArgs),
+}
+
+/// Arguments of `sweep`.
+#[derive(Debug, clap::Args)]
+pub struct SweepArgs {
+    /// The sweep file (TOML).
+    #[arg(required_unless_present = "summarise")]
+    pub file: Option<PathBuf>,
+    /// Run only slice i of n (0-based), e.g. `--shard 0/4` for a job array.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Skip runs that already finished.
+    #[arg(long)]
+    pub resume: bool,
+    /// Output directory (default from the sweep file, or checkpoints/sweep-<name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Parallel runs (default from the sweep file; 0 = one per core).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Merge finished runs of these sweep directories (shards) into one summary in --out.
+    #[arg(long, num_args = 1.., value_name = "DIR", conflicts_with_all = ["file", "shard", "resume"])]
+    pub summarise: Vec<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Arguments of `bench`.
@@ -153,6 +181,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Eval(args) => run_eval(args),
         Command::Inspect(args) => run_inspect(args),
         Command::Act(args) => run_act(args),
+        Command::Sweep(args) => run_sweep(args),
         Command::Bench(args) => {
             let config = Config::load(args.config.as_deref(), &args.set)?;
             crate::bench::run_and_print(&config, args.updates.max(1))?;
@@ -177,6 +206,7 @@ fn run_train(args: TrainArgs) -> Result<()> {
         resume: args.resume,
         progress: !args.quiet,
         stop: Some(stop),
+        step_counter: None,
     };
     println!(
         "training {} with {} (seed {}) for {} env steps",
@@ -326,4 +356,67 @@ fn run_act(args: ActArgs) -> Result<()> {
     let out = serde_json::json!({ "kind": policy.kind.as_str(), key: params, "value": values });
     println!("{out}");
     Ok(())
+}
+
+fn run_sweep(args: SweepArgs) -> Result<()> {
+    if !args.summarise.is_empty() {
+        let out = args
+            .out
+            .clone()
+            .unwrap_or_else(|| args.summarise[0].clone());
+        let summary = crate::sweep::summarise(&args.summarise, &out, &[])?;
+        print_sweep_summary(&summary, &out);
+        return Ok(());
+    }
+    let file = args
+        .file
+        .as_ref()
+        .expect("clap requires FILE without --summarise");
+    let sweep = crate::sweep::load(file)?;
+    let shard = args
+        .shard
+        .as_deref()
+        .map(crate::sweep::parse_shard)
+        .transpose()
+        .map_err(|e| anyhow::anyhow!(e))?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    let _ = ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupted: runs in flight save and stop; `--resume` continues the sweep");
+    });
+    let out = args.out.clone().unwrap_or_else(|| sweep.out.clone());
+    println!(
+        "sweep {}: {} runs{} → {}",
+        sweep.name,
+        sweep.runs.len(),
+        shard
+            .map(|(i, n)| format!(" (shard {i}/{n})"))
+            .unwrap_or_default(),
+        out.display()
+    );
+    let opts = crate::sweep::SweepOptions {
+        shard,
+        resume: args.resume,
+        progress: !args.quiet,
+        out: Some(out.clone()),
+        jobs: args.jobs,
+        stop: Some(stop),
+    };
+    let summary = crate::sweep::run(&sweep, &opts)?;
+    print_sweep_summary(&summary, &out);
+    Ok(())
+}
+
+fn print_sweep_summary(summary: &crate::sweep::Summary, out: &std::path::Path) {
+    if let Ok(md) = std::fs::read_to_string(out.join("summary.md")) {
+        println!("{md}");
+    }
+    println!(
+        "{} runs summarised; wrote {}/results.csv, summary.md, curves.svg",
+        summary.results.len(),
+        out.display()
+    );
 }

@@ -13,5 +13,6 @@ pub mod eval;
 pub mod metrics;
 pub mod plot;
 pub mod policy;
+pub mod sweep;
 pub mod train;
 pub mod worlds;

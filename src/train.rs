@@ -13,7 +13,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -28,6 +28,8 @@ pub struct TrainOptions {
     pub progress: bool,
     /// Set from outside (Ctrl-C) to stop after the current update; the run still saves.
     pub stop: Option<Arc<AtomicBool>>,
+    /// Incremented by the env steps of each update (a sweep's overall progress bar).
+    pub step_counter: Option<Arc<AtomicU64>>,
 }
 
 /// What a finished run produced.
@@ -142,6 +144,9 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
         let progress = env_steps as f64 / total as f64;
         let update = algo.update(&mut env, &mut policy, &mut rng, progress)?;
         env_steps += update.env_steps;
+        if let Some(c) = &opts.step_counter {
+            c.fetch_add(update.env_steps, Ordering::Relaxed);
+        }
         window.extend(&update.episodes);
         let (mean_return, success_rate, mean_length) = window.means();
         let wall = start.elapsed().as_secs_f64();

@@ -20,14 +20,17 @@ fn random_rate(config: &Config) -> f64 {
 
 /// Trains `file` (under `configs/`) for `steps` env steps and returns (trained, random) rates.
 fn trained_and_random(file: &str, steps: u64) -> (f64, f64) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(file);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("configs")
+        .join(file);
     let overrides = [
         format!("train.total_steps={steps}"),
         "train.eval_every=0".to_string(),
         "train.eval_episodes=200".to_string(),
     ];
     let config = Config::load(Some(&path), &overrides).unwrap();
-    let dir = std::env::temp_dir().join(format!("flightschool-learn-{}-{file}", std::process::id()));
+    let dir =
+        std::env::temp_dir().join(format!("flightschool-learn-{}-{file}", std::process::id()));
     let report = train(
         &config,
         &TrainOptions {

@@ -12,8 +12,8 @@ use crate::config::{AlgoName, Config};
 use crate::policy::ActorCritic;
 use crate::worlds::{EpisodeRecord, VecEnv};
 use candle_core::Result;
-use std::time::Duration;
 use rand_chacha::ChaCha8Rng;
+use std::time::Duration;
 
 /// What one update learned and measured (the SPEC 4 per-update metrics that are not episode
 /// statistics).

@@ -1,12 +1,12 @@
 //! Optimisers (from candle-optimisers) behind one type, and global gradient-norm clipping.
 
+use super::Profile;
 use candle_core::backprop::GradStore;
 use candle_core::{Result, Tensor, Var};
 use candle_nn::Optimizer as _;
 use candle_optimisers::adam::{Adam, ParamsAdam};
 use candle_optimisers::rmsprop::{ParamsRMSprop, RMSprop};
 use candle_optimisers::Decay;
-use super::Profile;
 use std::time::Instant;
 
 /// One of the optimisers the algorithms use, with the time spent in it.

@@ -2,11 +2,11 @@
 
 use super::gae::gae;
 use super::Profile;
-use std::time::Instant;
 use crate::policy::ActorCritic;
 use crate::worlds::{EpisodeRecord, VecEnv};
 use candle_core::Result;
 use rand_chacha::ChaCha8Rng;
+use std::time::Instant;
 
 /// One batch of experience, laid out `[step][world]`, with advantages computed once.
 #[derive(Debug, Clone, Default)]

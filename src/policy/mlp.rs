@@ -184,9 +184,9 @@ impl Mlp {
     }
 }
 
-/// tanh as 2·sigmoid(2x) − 1: the same values (to ~2e-7), about 4× faster in candle on a CPU.
+/// tanh as one fused op (see [`super::fast_tanh`]).
 pub fn tanh(x: &Tensor) -> Result<Tensor> {
-    candle_nn::ops::sigmoid(&x.affine(2.0, 0.0)?)?.affine(2.0, -1.0)
+    super::fast_tanh::tanh(x)
 }
 
 /// LayerNorm over the last dimension from differentiable primitives.

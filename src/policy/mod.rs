@@ -2,6 +2,7 @@
 
 pub mod actor_critic;
 pub mod distributions;
+pub mod fast_tanh;
 pub mod init;
 pub mod mlp;
 pub mod obs_norm;
