@@ -76,7 +76,7 @@ impl AlgoName {
 }
 
 /// The whole resolved configuration of a run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Config {
     /// World selection and vectorisation.
@@ -93,20 +93,6 @@ pub struct Config {
     pub a2c: A2cConfig,
     /// PPO hyperparameters.
     pub ppo: PpoConfig,
-}
-
-impl Default for Config {
-    fn default() -> Self {
-        Config {
-            env: EnvSection::default(),
-            train: TrainSection::default(),
-            policy: PolicySection::default(),
-            landing2d: Landing2dConfig::default(),
-            reinforce: ReinforceConfig::default(),
-            a2c: A2cConfig::default(),
-            ppo: PpoConfig::default(),
-        }
-    }
 }
 
 /// `[env]`: which world and how many copies step side by side.

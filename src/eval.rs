@@ -130,11 +130,14 @@ pub fn run_random_episodes(config: &Config, opts: &EvalOptions) -> Result<Vec<Ep
     })
 }
 
-/// The shared episode loop: `act(raw observations, actions out)` chooses every world's action.
+/// Chooses every world's action: `act(raw observations, actions out)`.
+pub type ActFn<'a> = dyn FnMut(&[f32], &mut Vec<f32>) -> Result<()> + 'a;
+
+/// The shared episode loop, with `act` choosing the actions.
 pub fn run_episodes_with(
     config: &Config,
     opts: &EvalOptions,
-    act: &mut dyn FnMut(&[f32], &mut Vec<f32>) -> Result<()>,
+    act: &mut ActFn<'_>,
 ) -> Result<Vec<EpisodeResult>> {
     let n = opts.num_envs.clamp(1, opts.episodes.max(1));
     let worlds = (0..n).map(|_| make_world(config)).collect();

@@ -344,6 +344,13 @@ pub fn run(sweep: &Sweep, opts: &SweepOptions) -> Result<Summary> {
     } else {
         ProgressBar::hidden()
     };
+    let say = |line: String| {
+        if opts.progress {
+            bar.println(line);
+        } else {
+            println!("{line}");
+        }
+    };
     let counter = Arc::new(AtomicU64::new(0));
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
@@ -361,7 +368,7 @@ pub fn run(sweep: &Sweep, opts: &SweepOptions) -> Result<Summary> {
                 match run_one(spec, &out, counter.clone(), opts.stop.clone()) {
                     Ok(r) => {
                         let d = done.fetch_add(1, Ordering::SeqCst) + 1;
-                        bar.println(format!(
+                        say(format!(
                             "finished {:<48} success {:5.1}% (best {:5.1}%)  return {:8.2}  {:6.1} s",
                             r.id,
                             100.0 * r.final_success_rate,
@@ -388,7 +395,7 @@ pub fn run(sweep: &Sweep, opts: &SweepOptions) -> Result<Summary> {
     if let Some(e) = errors.into_inner().expect("not poisoned").first() {
         anyhow::bail!("sweep run failed: {e}");
     }
-    summarise(&[out.clone()], &out, &sweep.axes)
+    summarise(std::slice::from_ref(&out), &out, &sweep.axes)
 }
 
 fn run_one(

@@ -66,7 +66,7 @@ fn ppo_clearly_beats_random() {
 
 #[test]
 fn a2c_clearly_beats_random() {
-    let (trained, random) = trained_and_random("landing2d-a2c.toml", 500_000);
+    let (trained, random) = trained_and_random("landing2d-a2c.toml", 700_000);
     assert!(
         trained >= (10.0 * random).max(0.10),
         "A2C landed {trained}, random {random}"

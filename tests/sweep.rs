@@ -87,7 +87,8 @@ fn resume_skips_finished_runs_and_shards_merge() {
     // A partial sweep: only shard 0 of 2 ran.
     let first = sweep::run(&s, &opts(Some((0, 2)), false)).unwrap();
     assert_eq!(first.results.len(), 2);
-    let result_of = |id: &str| std::fs::read(out.join("runs").join(id).join("result.json")).unwrap();
+    let result_of =
+        |id: &str| std::fs::read(out.join("runs").join(id).join("result.json")).unwrap();
     let kept: Vec<(String, Vec<u8>)> = first
         .results
         .iter()
@@ -141,8 +142,16 @@ fn summary_statistics_match_hand_computed_values() {
 fn malformed_sweep_files_are_refused_with_one_line() {
     let dir = scratch("bad");
     let cases = [
-        ("unknown.toml", "[sweep]\nname = \"x\"\nseeds = [1]\nworkers = 2\n", "workers"),
-        ("noseeds.toml", "[sweep]\nname = \"x\"\nseeds = []\n", "sweep.seeds"),
+        (
+            "unknown.toml",
+            "[sweep]\nname = \"x\"\nseeds = [1]\nworkers = 2\n",
+            "workers",
+        ),
+        (
+            "noseeds.toml",
+            "[sweep]\nname = \"x\"\nseeds = []\n",
+            "sweep.seeds",
+        ),
         (
             "badkey.toml",
             "[sweep]\nname = \"x\"\nseeds = [1]\n[sweep.grid]\n\"ppo.nope\" = [1]\n",
@@ -166,6 +175,9 @@ fn malformed_sweep_files_are_refused_with_one_line() {
         assert!(!out.status.success(), "{name} accepted");
         assert!(!stderr.contains("panicked"), "{stderr}");
         assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
-        assert!(stderr.contains(name) && stderr.contains(needle), "{name}: {stderr}");
+        assert!(
+            stderr.contains(name) && stderr.contains(needle),
+            "{name}: {stderr}"
+        );
     }
 }

@@ -260,7 +260,7 @@ fn reward_terms_sum_to_the_reward_and_progress_telescopes() {
             ..Landing2dConfig::default()
         };
         let mut w = Landing2d::new(cfg);
-        assert_eq!(w.reward_terms().len() <= 8, true);
+        assert!(w.reward_terms().len() <= flightschool::worlds::MAX_REWARD_TERMS);
         let mut obs = [0.0; OBS_DIM];
         w.reset(3, &mut obs);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);

@@ -3,7 +3,7 @@
 
 use super::distributions::{log_prob_entropy, sample_row, DistKind};
 use super::init::{orthogonal, uniform};
-use super::mlp::{Mlp, Params};
+use super::mlp::{Mlp, MlpSpec, Params};
 use super::obs_norm::ObsNorm;
 use crate::config::{Init, PolicySection};
 use crate::worlds::ActionSpace;
@@ -111,11 +111,13 @@ impl ActorCritic {
         let (trunk, actor, critic) = if cfg.shared_trunk {
             let trunk = Mlp::build(
                 "trunk",
-                obs_dim,
-                &cfg.hidden,
-                None,
-                cfg.activation,
-                cfg.layer_norm,
+                &MlpSpec {
+                    in_dim: obs_dim,
+                    hidden: &cfg.hidden,
+                    out: None,
+                    activation: cfg.activation,
+                    layer_norm: cfg.layer_norm,
+                },
                 &mut params,
                 &mut |o, i, l| hidden_init(o, i, l, rng),
             )?;
@@ -125,21 +127,25 @@ impl ActorCritic {
                 .expect("validated: at least one hidden layer");
             let actor = Mlp::build(
                 "policy",
-                width,
-                &[],
-                Some(head),
-                cfg.activation,
-                false,
+                &MlpSpec {
+                    in_dim: width,
+                    hidden: &[],
+                    out: Some(head),
+                    activation: cfg.activation,
+                    layer_norm: false,
+                },
                 &mut params,
                 &mut |o, i, l| actor_init(o, i, l, rng),
             )?;
             let critic = Mlp::build(
                 "value",
-                width,
-                &[],
-                Some(1),
-                cfg.activation,
-                false,
+                &MlpSpec {
+                    in_dim: width,
+                    hidden: &[],
+                    out: Some(1),
+                    activation: cfg.activation,
+                    layer_norm: false,
+                },
                 &mut params,
                 &mut |o, i, l| critic_init(o, i, l, rng),
             )?;
@@ -147,21 +153,25 @@ impl ActorCritic {
         } else {
             let actor = Mlp::build(
                 "policy",
-                obs_dim,
-                &cfg.hidden,
-                Some(head),
-                cfg.activation,
-                cfg.layer_norm,
+                &MlpSpec {
+                    in_dim: obs_dim,
+                    hidden: &cfg.hidden,
+                    out: Some(head),
+                    activation: cfg.activation,
+                    layer_norm: cfg.layer_norm,
+                },
                 &mut params,
                 &mut |o, i, l| actor_init(o, i, l, rng),
             )?;
             let critic = Mlp::build(
                 "value",
-                obs_dim,
-                critic_hidden,
-                Some(1),
-                cfg.activation,
-                cfg.layer_norm,
+                &MlpSpec {
+                    in_dim: obs_dim,
+                    hidden: critic_hidden,
+                    out: Some(1),
+                    activation: cfg.activation,
+                    layer_norm: cfg.layer_norm,
+                },
                 &mut params,
                 &mut |o, i, l| critic_init(o, i, l, rng),
             )?;

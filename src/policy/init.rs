@@ -19,9 +19,11 @@ pub fn orthogonal(rows: usize, cols: usize, gain: f32, rng: &mut impl Rng) -> Ve
     // with a positive diagonal of R is what Gram–Schmidt gives directly.
     for j in 0..m {
         for k in 0..j {
-            let dot: f64 = (0..n).map(|i| a[j][i] * a[k][i]).sum();
-            for i in 0..n {
-                a[j][i] -= dot * a[k][i];
+            let (done, rest) = a.split_at_mut(j);
+            let (col, prev) = (&mut rest[0], &done[k]);
+            let dot: f64 = col.iter().zip(prev).map(|(x, y)| x * y).sum();
+            for (x, y) in col.iter_mut().zip(prev) {
+                *x -= dot * y;
             }
         }
         let norm = a[j].iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-12);

@@ -43,6 +43,21 @@ pub enum Layer {
 /// How one linear layer's initial values are drawn.
 pub type InitFn<'a> = dyn FnMut(usize, usize, bool) -> (Vec<f32>, Vec<f32>) + 'a;
 
+/// The shape of an MLP: input width, hidden sizes, optional output width, activation, LayerNorm.
+#[derive(Debug, Clone, Copy)]
+pub struct MlpSpec<'a> {
+    /// Input width.
+    pub in_dim: usize,
+    /// Hidden layer sizes.
+    pub hidden: &'a [usize],
+    /// Output width; `None` ends after the last hidden activation (a trunk).
+    pub out: Option<usize>,
+    /// Hidden activation.
+    pub activation: Activation,
+    /// LayerNorm after each hidden linear layer.
+    pub layer_norm: bool,
+}
+
 /// A sequence of layers.
 #[derive(Debug, Clone)]
 pub struct Mlp {
@@ -63,14 +78,17 @@ impl Mlp {
     /// `init(out, in, is_last)` returns the weight (row-major `[out, in]`) and the bias.
     pub fn build(
         prefix: &str,
-        in_dim: usize,
-        hidden: &[usize],
-        out: Option<usize>,
-        activation: Activation,
-        layer_norm: bool,
+        spec: &MlpSpec<'_>,
         params: &mut Params,
         init: &mut InitFn<'_>,
     ) -> Result<Mlp> {
+        let MlpSpec {
+            in_dim,
+            hidden,
+            out,
+            activation,
+            layer_norm,
+        } = *spec;
         let mut layers = Vec::new();
         let mut index = 0;
         let mut width = in_dim;

@@ -14,6 +14,13 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use std::sync::Arc;
 
+/// One world's share of a vectorised step: the world, its observation row, its step result
+/// and its action.
+type WorkItem<'a> = (
+    ((&'a mut Box<dyn World>, &'a mut [f32]), &'a mut Step),
+    &'a [f32],
+);
+
 /// One finished episode.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EpisodeRecord {
@@ -118,10 +125,7 @@ impl VecEnv {
         let d = self.obs_dim;
         let w = self.action_space.width();
         assert_eq!(actions.len(), self.worlds.len() * w, "one action per world");
-        let work = |(((world, obs), step), action): (
-            ((&mut Box<dyn World>, &mut [f32]), &mut Step),
-            &[f32],
-        )| {
+        let work = |(((world, obs), step), action): WorkItem<'_>| {
             *step = world.step(action, obs);
         };
         let worlds = &mut self.worlds;
