@@ -122,23 +122,46 @@ pub fn save_policy(
     config: &Config,
     env_steps: u64,
 ) -> Result<(), CheckpointError> {
-    let tensors = policy.named_tensors().map_err(|e| CheckpointError::Tensor {
-        path: path.to_path_buf(),
-        name: "*".into(),
-        detail: e.to_string(),
-    })?;
+    let tensors = policy
+        .named_tensors()
+        .map_err(|e| CheckpointError::Tensor {
+            path: path.to_path_buf(),
+            name: "*".into(),
+            detail: e.to_string(),
+        })?;
     let mut meta = HashMap::new();
     meta.insert("format".into(), POLICY_FORMAT.into());
     meta.insert("env".into(), config.env.name.as_str().into());
     meta.insert("algo".into(), config.train.algo.as_str().into());
     meta.insert("obs_dim".into(), policy.obs_dim.to_string());
-    meta.insert("action".into(), action_json(&policy.action_space).to_string());
+    meta.insert(
+        "action".into(),
+        action_json(&policy.action_space).to_string(),
+    );
     meta.insert("architecture".into(), policy.describe().to_string());
     meta.insert("config".into(), config.to_toml());
     meta.insert("env_steps".into(), env_steps.to_string());
     meta.insert("seed".into(), config.train.seed.to_string());
     meta.insert("version".into(), env!("CARGO_PKG_VERSION").into());
     write_atomic(path, tensors, meta)
+}
+
+/// The `format` metadata value of a checkpoint file (`None` when it has none), so a caller can
+/// tell a policy from a Q-table before reading it with [`read`].
+pub fn peek_format(path: &Path) -> Result<Option<String>, CheckpointError> {
+    let bytes = std::fs::read(path).map_err(|e| CheckpointError::Io {
+        path: path.to_path_buf(),
+        what: "cannot read checkpoint",
+        source: e,
+    })?;
+    let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| CheckpointError::Corrupt {
+        path: path.to_path_buf(),
+        detail: format!("{e:?}"),
+    })?;
+    Ok(header
+        .metadata()
+        .as_ref()
+        .and_then(|m| m.get("format").cloned()))
 }
 
 /// Reads and checks a checkpoint file: complete, ours (`format` = `expected_format`), F32.

@@ -1,6 +1,6 @@
-//! Command-line definitions and their dispatch (`train`, `eval`, `inspect`).
+//! Command-line definitions and their dispatch (`train`, `eval`, `inspect`, `mc-study`).
 
-use crate::checkpoint::{load_policy, read, POLICY_FORMAT};
+use crate::checkpoint::{load_policy, peek_format, read, POLICY_FORMAT, TABLE_FORMAT};
 use crate::config::Config;
 use crate::eval::{evaluate, EvalOptions};
 use crate::train::{train, TrainOptions};
@@ -28,6 +28,40 @@ pub enum Command {
     Eval(EvalArgs),
     /// Show a checkpoint's metadata and tensor shapes.
     Inspect(InspectArgs),
+    /// Reproduce seed 003's Monte Carlo study on targets2d (Figures 1 and 2, with a summary).
+    McStudy(McStudyArgs),
+}
+
+/// Arguments of `mc-study`.
+#[derive(Debug, clap::Args)]
+pub struct McStudyArgs {
+    /// Output folder for fig1.svg, fig2.svg, fig1_curve.csv, summary.csv, summary.md.
+    #[arg(long, default_value = "results/mc-study")]
+    pub out: PathBuf,
+    /// Base config (default: the embedded configs/targets2d-mc.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Runs of Figure 1 (seeds 1..=N).
+    #[arg(long, default_value_t = 10)]
+    pub runs: usize,
+    /// Runs per setting of Figure 2.
+    #[arg(long, default_value_t = 10)]
+    pub sweep_runs: usize,
+    /// Episodes per run (shorthand for --set mc.episodes=...).
+    #[arg(long)]
+    pub episodes: Option<u64>,
+    /// Held-out episodes of each run's greedy evaluation.
+    #[arg(long, default_value_t = 200)]
+    pub eval_episodes: usize,
+    /// Runs trained in parallel.
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    /// Override a config value: section.key=value (repeatable).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    pub set: Vec<String>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Arguments of `train`.
@@ -114,6 +148,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Train(args) => run_train(args),
         Command::Eval(args) => run_eval(args),
         Command::Inspect(args) => run_inspect(args),
+        Command::McStudy(args) => run_mc_study(args),
     }
 }
 
@@ -145,7 +180,11 @@ fn run_train(args: TrainArgs) -> Result<()> {
     let dir = report.run_dir.display();
     println!(
         "{} after {} env steps in {:.1} s ({:.0} steps/s)",
-        if report.interrupted { "stopped" } else { "done" },
+        if report.interrupted {
+            "stopped"
+        } else {
+            "done"
+        },
         report.env_steps,
         report.wall_s,
         report.env_steps as f64 / report.wall_s.max(1e-9)
@@ -161,15 +200,57 @@ fn run_train(args: TrainArgs) -> Result<()> {
     Ok(())
 }
 
+fn run_mc_study(args: McStudyArgs) -> Result<()> {
+    let mut overrides = args.set.clone();
+    if let Some(n) = args.episodes {
+        overrides.push(format!("mc.episodes={n}"));
+    }
+    let base = crate::tabular::study_config(args.config.as_deref(), &overrides)?;
+    let opts = crate::tabular::StudyOptions {
+        out: args.out.clone(),
+        runs: args.runs.max(1),
+        sweep_runs: args.sweep_runs.max(1),
+        eval_episodes: args.eval_episodes.max(1),
+        threads: args.threads.max(1),
+        progress: !args.quiet,
+    };
+    let rows = crate::tabular::mc_study(&base, &opts)?;
+    let dir = args.out.display();
+    if let Some(r) = rows.first() {
+        println!(
+            "Figure 1: final rolling mean {:.1} ± {:.1} over {} runs (95% of it from episode {}); \
+             targets per training episode {:.2}, greedy {:.2} ({:.0}% reach ≥ 1, {:.0}% all)",
+            r.final_mean,
+            r.final_std,
+            r.runs,
+            r.converged_episode,
+            r.train_targets,
+            r.eval_targets,
+            100.0 * r.eval_at_least_one,
+            100.0 * r.eval_success
+        );
+    }
+    println!("wrote {dir}/fig1.svg, {dir}/fig2.svg, {dir}/fig1_curve.csv, {dir}/summary.csv, {dir}/summary.md");
+    Ok(())
+}
+
 fn run_eval(args: EvalArgs) -> Result<()> {
-    let (mut policy, config, _) = load_policy(&args.checkpoint)?;
     let opts = EvalOptions {
         episodes: args.episodes.max(1),
         seed: args.seed,
         stochastic: args.stochastic,
         num_envs: 16,
     };
-    let report = evaluate(&mut policy, &config, &opts)?;
+    let (report, config) = if peek_format(&args.checkpoint)?.as_deref() == Some(TABLE_FORMAT) {
+        let (table, config) = crate::algos::mc::load_table(&args.checkpoint)?;
+        (
+            crate::algos::mc::evaluate_table(&table, &config, &opts),
+            config,
+        )
+    } else {
+        let (mut policy, config, _) = load_policy(&args.checkpoint)?;
+        (evaluate(&mut policy, &config, &opts)?, config)
+    };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -188,15 +269,28 @@ fn run_eval(args: EvalArgs) -> Result<()> {
         for (name, rate) in &report.outcomes {
             println!("  {name:<14} {:5.1}%", 100.0 * rate);
         }
+        if !report.targets_reached.is_empty() {
+            println!(
+                "  targets reached per episode: mean {:.2}",
+                report.mean_targets
+            );
+            for (k, rate) in &report.targets_reached {
+                println!("    {k:>2} targets    {:5.1}%", 100.0 * rate);
+            }
+        }
     }
     Ok(())
 }
 
 fn run_inspect(args: InspectArgs) -> Result<()> {
-    let ckpt = read(&args.checkpoint, POLICY_FORMAT)?;
+    let format = match peek_format(&args.checkpoint)?.as_deref() {
+        Some(TABLE_FORMAT) => TABLE_FORMAT,
+        _ => POLICY_FORMAT,
+    };
+    let ckpt = read(&args.checkpoint, format)?;
     println!("{}", args.checkpoint.display());
     for (k, v) in &ckpt.metadata {
-        if k == "config" || k == "architecture" {
+        if k == "config" || (k == "architecture" && format == POLICY_FORMAT) {
             continue;
         }
         println!("  {k:<12} {v}");

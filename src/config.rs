@@ -41,6 +41,8 @@ impl std::error::Error for ConfigError {}
 pub enum EnvName {
     /// The 2D delivery drone landing on a platform (SPEC 2.1).
     Landing2d,
+    /// The two-propeller drone flying a sequence of targets (SPEC 2.2).
+    Targets2d,
 }
 
 impl EnvName {
@@ -48,6 +50,7 @@ impl EnvName {
     pub fn as_str(self) -> &'static str {
         match self {
             EnvName::Landing2d => "landing2d",
+            EnvName::Targets2d => "targets2d",
         }
     }
 }
@@ -62,6 +65,8 @@ pub enum AlgoName {
     A2c,
     /// Proximal policy optimisation with a clipped ratio.
     Ppo,
+    /// Tabular first-visit Monte Carlo control with ε-greedy exploration (SPEC 4, seed 003).
+    Mc,
 }
 
 impl AlgoName {
@@ -71,6 +76,7 @@ impl AlgoName {
             AlgoName::Reinforce => "reinforce",
             AlgoName::A2c => "a2c",
             AlgoName::Ppo => "ppo",
+            AlgoName::Mc => "mc",
         }
     }
 }
@@ -93,6 +99,10 @@ pub struct Config {
     pub a2c: A2cConfig,
     /// PPO hyperparameters.
     pub ppo: PpoConfig,
+    /// Physics, targets and reward constants of `targets2d`.
+    pub targets2d: Targets2dConfig,
+    /// Tabular Monte Carlo control hyperparameters.
+    pub mc: McConfig,
 }
 
 impl Default for Config {
@@ -105,6 +115,8 @@ impl Default for Config {
             reinforce: ReinforceConfig::default(),
             a2c: A2cConfig::default(),
             ppo: PpoConfig::default(),
+            targets2d: Targets2dConfig::default(),
+            mc: McConfig::default(),
         }
     }
 }
@@ -517,6 +529,125 @@ impl Default for PpoConfig {
     }
 }
 
+/// How `targets2d` is actuated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TargetsActions {
+    /// Each propeller ∈ {0, 0.25, 0.5, 0.75, 1}: 25 joint actions (categorical policy, Q-table).
+    Discrete,
+    /// Two throttles (Gaussian policy); action a ∈ [−1, 1] means throttle (a + 1) / 2.
+    Continuous,
+}
+
+/// `[targets2d]`: the two-propeller drone and its target sequence (SPEC 2.2, seed 003).
+/// Units: metres, seconds, radians, kilograms; y up, angles counter-clockwise positive.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Targets2dConfig {
+    /// Action set.
+    pub actions: TargetsActions,
+    /// Gravity, m/s².
+    pub gravity: f32,
+    /// Drone mass, kg (each propeller's thrust is throttle × mass × gravity).
+    pub mass: f32,
+    /// Moment of inertia about the drone's centre, kg·m².
+    pub inertia: f32,
+    /// Distance from the centre to each propeller, m (torque = (T_right − T_left) × arm).
+    pub arm: f32,
+    /// Linear air drag, 1/s (rapier linear damping).
+    pub linear_damping: f32,
+    /// Angular air drag, 1/s (rapier angular damping).
+    pub angular_damping: f32,
+    /// Control step, s.
+    pub control_dt: f32,
+    /// Physics substeps per control step (targets are checked after every substep).
+    pub substeps: u32,
+    /// Time limit in control steps (truncation).
+    pub max_steps: u32,
+    /// Drone start (centre), m.
+    pub start: [f32; 2],
+    /// The start is drawn uniformly within ± this of `start` in x and y, m.
+    pub start_jitter: f32,
+    /// The target sequence, in order, m.
+    pub targets: Vec<[f32; 2]>,
+    /// Each target is drawn uniformly within ± this of its listed position in x and y, m.
+    pub target_jitter: f32,
+    /// A target is reached when the drone's centre comes within this distance, m.
+    pub reach_radius: f32,
+    /// The episode fails when the distance to the current target exceeds this, m.
+    pub fail_distance: f32,
+    /// Reward for reaching a target.
+    pub reach_bonus: f32,
+    /// Penalty (subtracted) when the distance exceeds `fail_distance`.
+    pub fail_penalty: f32,
+    /// Per-step reward is `step_base − distance` otherwise.
+    pub step_base: f32,
+}
+
+impl Default for Targets2dConfig {
+    fn default() -> Self {
+        Targets2dConfig {
+            actions: TargetsActions::Discrete,
+            gravity: 9.81,
+            mass: 1.0,
+            inertia: 0.05,
+            arm: 0.25,
+            linear_damping: 0.1,
+            angular_damping: 1.0,
+            control_dt: 0.1,
+            substeps: 4,
+            max_steps: 300,
+            start: [5.0, 5.0],
+            start_jitter: 0.5,
+            targets: vec![[7.5, 6.5], [3.0, 8.0], [2.5, 3.0], [7.0, 2.5]],
+            target_jitter: 0.5,
+            reach_radius: 0.5,
+            fail_distance: 9.0,
+            reach_bonus: 100.0,
+            fail_penalty: 50.0,
+            step_base: 10.0,
+        }
+    }
+}
+
+/// `[mc]`: tabular on-policy first-visit Monte Carlo control with ε-greedy exploration, with the
+/// constants of seed 003: ε ← max(ε_min, ε·(1 − ε_decay)) after every episode, starting at 1.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct McConfig {
+    /// Training episodes (`mc` ignores `train.total_steps`).
+    pub episodes: u64,
+    /// Discount factor γ of the returns.
+    pub gamma: f32,
+    /// Step size α of Q(s, a) ← Q(s, a) + α (G − Q(s, a)).
+    pub alpha: f32,
+    /// Exploration rate of the first episode.
+    pub epsilon_start: f32,
+    /// Exploration never falls below this.
+    pub epsilon_min: f32,
+    /// Relative decay of ε per episode.
+    pub epsilon_decay: f32,
+    /// Initial value of every Q(s, a).
+    pub q_init: f32,
+    /// The state (dx, dy) is truncated to whole metres and clamped to ± this.
+    pub state_clamp: u32,
+}
+
+impl Default for McConfig {
+    fn default() -> Self {
+        McConfig {
+            episodes: 10_000,
+            gamma: 0.9,
+            alpha: 0.05,
+            epsilon_start: 1.0,
+            epsilon_min: 0.1,
+            epsilon_decay: 0.001,
+            q_init: 0.1,
+            state_clamp: 9,
+        }
+    }
+}
+
 /// Collects range violations while validating.
 struct Checker<'a> {
     source: &'a str,
@@ -549,7 +680,9 @@ impl Checker<'_> {
         });
     }
     fn at_least(&mut self, key: &str, v: usize, min: usize) {
-        self.check(v >= min, key, || format!("expected an integer >= {min}, got {v}"));
+        self.check(v >= min, key, || {
+            format!("expected an integer >= {min}, got {v}")
+        });
     }
 }
 
@@ -570,14 +703,17 @@ impl Config {
             apply_override(&mut table, item)?;
         }
         let source_for = |path: &str| {
-            if overrides.iter().any(|o| o.starts_with(path) && !path.is_empty()) {
+            if overrides
+                .iter()
+                .any(|o| o.starts_with(path) && !path.is_empty())
+            {
                 format!("{source} (with --set)")
             } else {
                 source.to_string()
             }
         };
-        let config: Config = serde_path_to_error::deserialize(toml::Value::Table(table))
-            .map_err(|e| {
+        let config: Config =
+            serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
                 let path = e.path().to_string();
                 let path = if path == "." { String::new() } else { path };
                 ConfigError {
@@ -637,7 +773,12 @@ impl Config {
         c.check(
             (-20.0..=2.0).contains(&self.policy.log_std_init),
             "policy.log_std_init",
-            || format!("expected a number in [-20, 2], got {}", self.policy.log_std_init),
+            || {
+                format!(
+                    "expected a number in [-20, 2], got {}",
+                    self.policy.log_std_init
+                )
+            },
         );
 
         let l = &self.landing2d;
@@ -647,12 +788,22 @@ impl Config {
         c.check(
             l.linear_damping_per_frame > 0.0 && l.linear_damping_per_frame <= 1.0,
             "landing2d.linear_damping_per_frame",
-            || format!("expected a number in (0, 1], got {}", l.linear_damping_per_frame),
+            || {
+                format!(
+                    "expected a number in (0, 1], got {}",
+                    l.linear_damping_per_frame
+                )
+            },
         );
         c.check(
             l.angular_damping_per_frame > 0.0 && l.angular_damping_per_frame <= 1.0,
             "landing2d.angular_damping_per_frame",
-            || format!("expected a number in (0, 1], got {}", l.angular_damping_per_frame),
+            || {
+                format!(
+                    "expected a number in (0, 1], got {}",
+                    l.angular_damping_per_frame
+                )
+            },
         );
         c.positive("landing2d.fuel", l.fuel as f64);
         c.non_negative("landing2d.main_burn", l.main_burn as f64);
@@ -660,7 +811,10 @@ impl Config {
         c.at_least("landing2d.max_steps", l.max_steps as usize, 1);
         c.at_least("landing2d.substeps", l.substeps as usize, 1);
         c.positive("landing2d.landing_max_speed", l.landing_max_speed as f64);
-        c.positive("landing2d.landing_max_tilt_deg", l.landing_max_tilt_deg as f64);
+        c.positive(
+            "landing2d.landing_max_tilt_deg",
+            l.landing_max_tilt_deg as f64,
+        );
         c.unit(
             "landing2d.progress.potential_gamma",
             l.progress.potential_gamma as f64,
@@ -698,6 +852,54 @@ impl Config {
         c.non_negative("ppo.value_coef", p.value_coef as f64);
         c.non_negative("ppo.ent_coef", p.ent_coef as f64);
         c.positive("ppo.max_grad_norm", p.max_grad_norm as f64);
+
+        let t = &self.targets2d;
+        c.non_negative("targets2d.gravity", t.gravity as f64);
+        c.positive("targets2d.mass", t.mass as f64);
+        c.positive("targets2d.inertia", t.inertia as f64);
+        c.positive("targets2d.arm", t.arm as f64);
+        c.non_negative("targets2d.linear_damping", t.linear_damping as f64);
+        c.non_negative("targets2d.angular_damping", t.angular_damping as f64);
+        c.positive("targets2d.control_dt", t.control_dt as f64);
+        c.at_least("targets2d.substeps", t.substeps as usize, 1);
+        c.at_least("targets2d.max_steps", t.max_steps as usize, 1);
+        c.non_negative("targets2d.start_jitter", t.start_jitter as f64);
+        c.non_negative("targets2d.target_jitter", t.target_jitter as f64);
+        c.positive("targets2d.reach_radius", t.reach_radius as f64);
+        c.positive("targets2d.fail_distance", t.fail_distance as f64);
+        c.check(!t.targets.is_empty(), "targets2d.targets", || {
+            "expected at least one target [x, y]".into()
+        });
+        for (i, p) in t
+            .targets
+            .iter()
+            .chain(std::iter::once(&t.start))
+            .enumerate()
+        {
+            let inside = p.iter().all(|v| (0.0..=10.0).contains(v));
+            let key = if i == t.targets.len() {
+                "targets2d.start"
+            } else {
+                "targets2d.targets"
+            };
+            c.check(inside, key, || {
+                format!("expected positions inside the 10 m × 10 m world, got {p:?}")
+            });
+        }
+
+        let m = &self.mc;
+        c.at_least("mc.episodes", m.episodes as usize, 1);
+        c.unit("mc.gamma", m.gamma as f64);
+        c.check(m.alpha > 0.0 && m.alpha <= 1.0, "mc.alpha", || {
+            format!("expected a number in (0, 1], got {}", m.alpha)
+        });
+        c.unit("mc.epsilon_start", m.epsilon_start as f64);
+        c.unit("mc.epsilon_min", m.epsilon_min as f64);
+        c.unit("mc.epsilon_decay", m.epsilon_decay as f64);
+        c.check(m.q_init.is_finite(), "mc.q_init", || {
+            format!("expected a finite number, got {}", m.q_init)
+        });
+        c.at_least("mc.state_clamp", m.state_clamp as usize, 1);
         match c.first {
             Some(e) => Err(e),
             None => Ok(()),

@@ -47,6 +47,8 @@ pub struct EpisodeResult {
     pub outcome: Outcome,
     /// Success by the world's definition.
     pub success: bool,
+    /// Targets (goals, waypoints) reached in the episode, for worlds that have them.
+    pub targets: u32,
 }
 
 fn outcome_name<S: serde::Serializer>(o: &Outcome, s: S) -> std::result::Result<S::Ok, S::Error> {
@@ -72,6 +74,10 @@ pub struct EvalReport {
     pub timeout_rate: f64,
     /// Fraction of each outcome.
     pub outcomes: BTreeMap<&'static str, f64>,
+    /// Mean number of targets reached per episode (0 in worlds without targets).
+    pub mean_targets: f64,
+    /// Fraction of episodes by number of targets reached (empty in worlds without targets).
+    pub targets_reached: BTreeMap<u32, f64>,
     /// Whether actions were deterministic.
     pub deterministic: bool,
     /// The evaluation seed.
@@ -132,6 +138,7 @@ pub fn run_episodes(
                     length: *len,
                     outcome: step.info.outcome.unwrap_or(Outcome::Timeout),
                     success: step.info.success,
+                    targets: step.info.targets,
                 });
                 if (next as usize) < opts.episodes {
                     let s = eval_episode_seed(opts.seed, next);
@@ -157,7 +164,8 @@ pub fn summarise(results: &[EpisodeResult], opts: &EvalOptions) -> EvalReport {
         .map(|r| (r.ret as f64 - mean_return).powi(2))
         .sum::<f64>()
         / n;
-    let rate = |f: &dyn Fn(&EpisodeResult) -> bool| results.iter().filter(|r| f(r)).count() as f64 / n;
+    let rate =
+        |f: &dyn Fn(&EpisodeResult) -> bool| results.iter().filter(|r| f(r)).count() as f64 / n;
     let outcomes = Outcome::ALL
         .iter()
         .map(|&o| (o.as_str(), rate(&|r| r.outcome == o)))
@@ -172,6 +180,16 @@ pub fn summarise(results: &[EpisodeResult], opts: &EvalOptions) -> EvalReport {
         crash_rate: rate(&|r| matches!(r.outcome, Outcome::Crashed | Outcome::Collided)),
         timeout_rate: rate(&|r| r.outcome == Outcome::Timeout),
         outcomes,
+        mean_targets: results.iter().map(|r| r.targets as f64).sum::<f64>() / n,
+        targets_reached: if results.iter().any(|r| r.targets > 0) {
+            let mut hist = BTreeMap::new();
+            for r in results {
+                *hist.entry(r.targets).or_insert(0.0) += 1.0 / n;
+            }
+            hist
+        } else {
+            BTreeMap::new()
+        },
         deterministic: !opts.stochastic,
         seed: opts.seed,
     }

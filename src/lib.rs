@@ -12,5 +12,6 @@ pub mod eval;
 pub mod metrics;
 pub mod plot;
 pub mod policy;
+pub mod tabular;
 pub mod train;
 pub mod worlds;

@@ -1,6 +1,7 @@
 //! Worlds: one small Gymnasium-style interface, the vectorised runner, one module per world.
 
 pub mod landing2d;
+pub mod targets2d;
 mod vec_env;
 
 pub use vec_env::{EpisodeRecord, VecEnv};
@@ -92,6 +93,8 @@ pub struct Info {
     pub outcome: Option<Outcome>,
     /// Whether the episode (when it ended on this step) counts as a success.
     pub success: bool,
+    /// Targets (goals, waypoints) reached so far in the episode, for worlds that have them.
+    pub targets: u32,
 }
 
 /// The result of one step.
@@ -125,5 +128,6 @@ pub trait World: Send {
 pub fn make_world(config: &Config) -> Box<dyn World> {
     match config.env.name {
         EnvName::Landing2d => Box::new(landing2d::Landing2d::new(config.landing2d.clone())),
+        EnvName::Targets2d => Box::new(targets2d::Targets2d::new(config.targets2d.clone())),
     }
 }
