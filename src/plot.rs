@@ -124,6 +124,18 @@ fn draw_panel(area: &DrawingArea<SVGBackend, Shift>, panel: &Panel) -> Result<()
 pub fn draw_panels(path: &Path, title: &str, panels: &[Panel], cols: usize) -> Result<(), String> {
     let rows = panels.len().div_ceil(cols.max(1));
     let size = (420 * cols as u32, 300 * rows as u32 + 40);
+    draw_panels_sized(path, title, panels, cols, size)
+}
+
+/// [`draw_panels`] on a canvas of `size` (width, height) pixels.
+pub fn draw_panels_sized(
+    path: &Path,
+    title: &str,
+    panels: &[Panel],
+    cols: usize,
+    size: (u32, u32),
+) -> Result<(), String> {
+    let rows = panels.len().div_ceil(cols.max(1));
     let root = SVGBackend::new(path, size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let root = root

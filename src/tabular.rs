@@ -460,17 +460,18 @@ pub fn mc_study(base: &Config, opts: &StudyOptions) -> Result<Vec<SummaryRow>> {
     let fig1 = opts.out.join("fig1.svg");
     let panel = Panel {
         title: format!(
-            "cumulative reward per episode, rolling mean over {ROLLING_WINDOW} (α = {}, γ = {}, ε-decay = {}, ε_min = {})",
+            "cumulative reward per episode, rolling mean over {ROLLING_WINDOW}; α = {}, γ = {}, ε-decay = {}, ε_min = {}",
             b.alpha, b.gamma, b.decay, base.mc.epsilon_min
         ),
         x_label: "episode".to_string(),
         lines: vec![line],
     };
-    draw_panels(
+    crate::plot::draw_panels_sized(
         &fig1,
         "targets2d: first-visit Monte Carlo control (seed 003, Figure 1)",
         &[panel],
         1,
+        (900, 520),
     )
     .map_err(|e| anyhow::anyhow!("{}: {e}", fig1.display()))?;
     let curves: Vec<Vec<f64>> = fig1_runs
