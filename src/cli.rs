@@ -299,7 +299,11 @@ fn run_inspect(args: InspectArgs) -> Result<()> {
     for (name, (shape, _)) in &ckpt.tensors {
         println!("    {name:<24} {shape:?}");
     }
-    if let Some(arch) = ckpt.metadata.get("architecture") {
+    if let Some(arch) = ckpt
+        .metadata
+        .get("architecture")
+        .filter(|_| format == POLICY_FORMAT)
+    {
         let v: serde_json::Value = serde_json::from_str(arch)?;
         println!("  architecture:");
         for part in ["trunk", "policy", "value"] {

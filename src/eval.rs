@@ -182,11 +182,11 @@ pub fn summarise(results: &[EpisodeResult], opts: &EvalOptions) -> EvalReport {
         outcomes,
         mean_targets: results.iter().map(|r| r.targets as f64).sum::<f64>() / n,
         targets_reached: if results.iter().any(|r| r.targets > 0) {
-            let mut hist = BTreeMap::new();
+            let mut counts: BTreeMap<u32, usize> = BTreeMap::new();
             for r in results {
-                *hist.entry(r.targets).or_insert(0.0) += 1.0 / n;
+                *counts.entry(r.targets).or_insert(0) += 1;
             }
-            hist
+            counts.into_iter().map(|(k, c)| (k, c as f64 / n)).collect()
         } else {
             BTreeMap::new()
         },

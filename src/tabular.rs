@@ -259,8 +259,11 @@ struct Setting {
     alpha: f32,
 }
 
+/// A setting's identity: the bit patterns of (γ, ε-decay, α).
+type SettingKey = (u32, u32, u32);
+
 impl Setting {
-    fn key(&self) -> (u32, u32, u32) {
+    fn key(&self) -> SettingKey {
         (
             self.gamma.to_bits(),
             self.decay.to_bits(),
@@ -439,7 +442,7 @@ pub fn mc_study(base: &Config, opts: &StudyOptions) -> Result<Vec<SummaryRow>> {
     });
     bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
-    let mut by_key: BTreeMap<(u32, u32, u32), Vec<(u64, &StudyRun)>> = BTreeMap::new();
+    let mut by_key: BTreeMap<SettingKey, Vec<(u64, &StudyRun)>> = BTreeMap::new();
     for ((s, seed), r) in jobs.iter().zip(&results) {
         by_key.entry(s.key()).or_default().push((*seed, r));
     }
