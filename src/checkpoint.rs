@@ -146,6 +146,24 @@ pub fn save_policy(
     write_atomic(path, tensors, meta)
 }
 
+/// The `format` metadata value of a checkpoint file (`None` when it has none), so a caller can
+/// tell a policy from a Q-table before reading it with [`read`].
+pub fn peek_format(path: &Path) -> Result<Option<String>, CheckpointError> {
+    let bytes = std::fs::read(path).map_err(|e| CheckpointError::Io {
+        path: path.to_path_buf(),
+        what: "cannot read checkpoint",
+        error: e,
+    })?;
+    let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| CheckpointError::Corrupt {
+        path: path.to_path_buf(),
+        detail: format!("{e:?}"),
+    })?;
+    Ok(header
+        .metadata()
+        .as_ref()
+        .and_then(|m| m.get("format").cloned()))
+}
+
 /// Reads and checks a checkpoint file: complete, ours (`format` = `expected_format`), F32.
 pub fn read(path: &Path, expected_format: &str) -> Result<Checkpoint, CheckpointError> {
     let bytes = std::fs::read(path).map_err(|e| CheckpointError::Io {

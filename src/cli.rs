@@ -1,6 +1,6 @@
-//! Command-line definitions and their dispatch (`train`, `eval`, `inspect`).
+//! Command-line definitions and their dispatch (`train`, `eval`, `inspect`, `mc-study`).
 
-use crate::checkpoint::{load_policy, read, POLICY_FORMAT};
+use crate::checkpoint::{load_policy, peek_format, read, POLICY_FORMAT, TABLE_FORMAT};
 use crate::config::Config;
 use crate::eval::{evaluate, EvalOptions};
 use crate::train::{train, TrainOptions};
@@ -34,6 +34,8 @@ pub enum Command {
     Bench(BenchArgs),
     /// Run a grid of configs × settings × seeds in parallel and summarise it.
     Sweep(SweepArgs),
+    /// Reproduce seed 003's Monte Carlo study on targets2d (Figures 1 and 2, with a summary).
+    McStudy(McStudyArgs),
 }
 
 /// Arguments of `sweep`.
@@ -84,6 +86,38 @@ pub struct ActArgs {
     /// JSON file holding a list of raw observations (each a list of numbers).
     #[arg(long)]
     pub obs: PathBuf,
+}
+
+/// Arguments of `mc-study`.
+#[derive(Debug, clap::Args)]
+pub struct McStudyArgs {
+    /// Output folder for fig1.svg, fig2.svg, fig1_curve.csv, summary.csv, summary.md.
+    #[arg(long, default_value = "benches/results/mc-study")]
+    pub out: PathBuf,
+    /// Base config (default: the embedded configs/targets2d-mc.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Runs of Figure 1 (seeds 1..=N).
+    #[arg(long, default_value_t = 10)]
+    pub runs: usize,
+    /// Runs per setting of Figure 2.
+    #[arg(long, default_value_t = 10)]
+    pub sweep_runs: usize,
+    /// Episodes per run (shorthand for --set mc.episodes=...).
+    #[arg(long)]
+    pub episodes: Option<u64>,
+    /// Held-out episodes of each run's greedy evaluation.
+    #[arg(long, default_value_t = 200)]
+    pub eval_episodes: usize,
+    /// Runs trained in parallel.
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    /// Override a config value: section.key=value (repeatable).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    pub set: Vec<String>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Arguments of `train`.
@@ -187,6 +221,7 @@ pub fn run(cli: Cli) -> Result<()> {
             crate::bench::run_and_print(&config, args.updates.max(1))?;
             Ok(())
         }
+        Command::McStudy(args) => run_mc_study(args),
     }
 }
 
@@ -239,6 +274,40 @@ fn run_train(args: TrainArgs) -> Result<()> {
     Ok(())
 }
 
+fn run_mc_study(args: McStudyArgs) -> Result<()> {
+    let mut overrides = args.set.clone();
+    if let Some(n) = args.episodes {
+        overrides.push(format!("mc.episodes={n}"));
+    }
+    let base = crate::tabular::study_config(args.config.as_deref(), &overrides)?;
+    let opts = crate::tabular::StudyOptions {
+        out: args.out.clone(),
+        runs: args.runs.max(1),
+        sweep_runs: args.sweep_runs.max(1),
+        eval_episodes: args.eval_episodes.max(1),
+        threads: args.threads.max(1),
+        progress: !args.quiet,
+    };
+    let rows = crate::tabular::mc_study(&base, &opts)?;
+    let dir = args.out.display();
+    if let Some(r) = rows.first() {
+        println!(
+            "Figure 1: final rolling mean {:.1} ± {:.1} over {} runs (95% of it from episode {}); \
+             targets per training episode {:.2}, greedy {:.2} ({:.0}% reach ≥ 1, {:.0}% all)",
+            r.final_mean,
+            r.final_std,
+            r.runs,
+            r.converged_episode,
+            r.train_targets,
+            r.eval_targets,
+            100.0 * r.eval_at_least_one,
+            100.0 * r.eval_success
+        );
+    }
+    println!("wrote {dir}/fig1.svg, {dir}/fig2.svg, {dir}/fig1_curve.csv, {dir}/summary.csv, {dir}/summary.md");
+    Ok(())
+}
+
 fn run_eval(args: EvalArgs) -> Result<()> {
     let opts = EvalOptions {
         episodes: args.episodes.max(1),
@@ -247,6 +316,11 @@ fn run_eval(args: EvalArgs) -> Result<()> {
         num_envs: 16,
     };
     let (config, report) = match &args.checkpoint {
+        Some(path) if peek_format(path)?.as_deref() == Some(TABLE_FORMAT) => {
+            let (table, config) = crate::algos::mc::load_table(path)?;
+            let report = crate::algos::mc::evaluate_table(&table, &config, &opts);
+            (config, report)
+        }
         Some(path) => {
             let (mut policy, config, _) = load_policy(path)?;
             let report = evaluate(&mut policy, &config, &opts)?;
@@ -282,15 +356,28 @@ fn run_eval(args: EvalArgs) -> Result<()> {
         for (name, rate) in &report.outcomes {
             println!("  {name:<14} {:5.1}%", 100.0 * rate);
         }
+        if !report.targets_reached.is_empty() {
+            println!(
+                "  targets reached per episode: mean {:.2}",
+                report.mean_targets
+            );
+            for (k, rate) in &report.targets_reached {
+                println!("    {k:>2} targets    {:5.1}%", 100.0 * rate);
+            }
+        }
     }
     Ok(())
 }
 
 fn run_inspect(args: InspectArgs) -> Result<()> {
-    let ckpt = read(&args.checkpoint, POLICY_FORMAT)?;
+    let format = match peek_format(&args.checkpoint)?.as_deref() {
+        Some(TABLE_FORMAT) => TABLE_FORMAT,
+        _ => POLICY_FORMAT,
+    };
+    let ckpt = read(&args.checkpoint, format)?;
     println!("{}", args.checkpoint.display());
     for (k, v) in &ckpt.metadata {
-        if k == "config" || k == "architecture" {
+        if k == "config" || (k == "architecture" && format == POLICY_FORMAT) {
             continue;
         }
         println!("  {k:<12} {v}");
@@ -299,7 +386,11 @@ fn run_inspect(args: InspectArgs) -> Result<()> {
     for (name, (shape, _)) in &ckpt.tensors {
         println!("    {name:<24} {shape:?}");
     }
-    if let Some(arch) = ckpt.metadata.get("architecture") {
+    if let Some(arch) = ckpt
+        .metadata
+        .get("architecture")
+        .filter(|_| format == POLICY_FORMAT)
+    {
         let v: serde_json::Value = serde_json::from_str(arch)?;
         println!("  architecture:");
         for part in ["trunk", "policy", "value"] {

@@ -47,6 +47,8 @@ pub struct EpisodeResult {
     pub outcome: Outcome,
     /// Success by the world's definition.
     pub success: bool,
+    /// Targets (goals, waypoints) reached in the episode, for worlds that have them.
+    pub targets: u32,
 }
 
 fn outcome_name<S: serde::Serializer>(o: &Outcome, s: S) -> std::result::Result<S::Ok, S::Error> {
@@ -72,6 +74,10 @@ pub struct EvalReport {
     pub timeout_rate: f64,
     /// Fraction of each outcome.
     pub outcomes: BTreeMap<&'static str, f64>,
+    /// Mean number of targets reached per episode (0 in worlds without targets).
+    pub mean_targets: f64,
+    /// Fraction of episodes by number of targets reached (empty in worlds without targets).
+    pub targets_reached: BTreeMap<u32, f64>,
     /// Whether actions were deterministic.
     pub deterministic: bool,
     /// The evaluation seed.
@@ -171,6 +177,7 @@ pub fn run_episodes_with(
                     length: *len,
                     outcome: step.info.outcome.unwrap_or(Outcome::Timeout),
                     success: step.info.success,
+                    targets: step.info.targets,
                 });
                 if (next as usize) < opts.episodes {
                     let s = eval_episode_seed(opts.seed, next);
@@ -212,6 +219,16 @@ pub fn summarise(results: &[EpisodeResult], opts: &EvalOptions) -> EvalReport {
         crash_rate: rate(&|r| matches!(r.outcome, Outcome::Crashed | Outcome::Collided)),
         timeout_rate: rate(&|r| r.outcome == Outcome::Timeout),
         outcomes,
+        mean_targets: results.iter().map(|r| r.targets as f64).sum::<f64>() / n,
+        targets_reached: if results.iter().any(|r| r.targets > 0) {
+            let mut counts: BTreeMap<u32, usize> = BTreeMap::new();
+            for r in results {
+                *counts.entry(r.targets).or_insert(0) += 1;
+            }
+            counts.into_iter().map(|(k, c)| (k, c as f64 / n)).collect()
+        } else {
+            BTreeMap::new()
+        },
         deterministic: !opts.stochastic,
         seed: opts.seed,
     }

@@ -14,5 +14,6 @@ pub mod metrics;
 pub mod plot;
 pub mod policy;
 pub mod sweep;
+pub mod tabular;
 pub mod train;
 pub mod worlds;

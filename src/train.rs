@@ -74,6 +74,9 @@ pub fn build(config: &Config) -> Result<(ActorCritic, VecEnv, ChaCha8Rng)> {
 
 /// Trains as `config` says, writing the run directory. See the module docs.
 pub fn train(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
+    if config.train.algo == crate::config::AlgoName::Mc {
+        return crate::tabular::train_mc(config, opts);
+    }
     let run_dir = opts
         .run_dir
         .clone()
