@@ -140,6 +140,9 @@ pub struct TrainSection {
     pub eval_episodes: usize,
     /// Parent folder of run directories.
     pub run_root: String,
+    /// Threads that compute each PPO minibatch's gradient data-parallel (sweeps run each run on
+    /// one). Part of a run's identity: it changes the order of float sums.
+    pub threads: usize,
 }
 
 impl Default for TrainSection {
@@ -151,6 +154,7 @@ impl Default for TrainSection {
             eval_every: 250_000,
             eval_episodes: 100,
             run_root: "checkpoints".to_string(),
+            threads: 2,
         }
     }
 }
@@ -743,6 +747,7 @@ impl Config {
         c.at_least("env.num_envs", self.env.num_envs, 1);
         c.at_least("train.total_steps", self.train.total_steps as usize, 1);
         c.at_least("train.eval_episodes", self.train.eval_episodes, 1);
+        c.at_least("train.threads", self.train.threads, 1);
         c.check(!self.policy.hidden.is_empty(), "policy.hidden", || {
             "expected at least one hidden layer size".into()
         });

@@ -16,7 +16,7 @@
 //! ```
 //!
 //! Runs are expanded in a fixed order (configs, then grid axes in key order, then seeds), so
-//! `--shard i/n` (runs whose index ≡ i mod n) is deterministic and every run is in exactly one
+//! Each run trains on one thread (`train.threads = 1`) unless the file sets it. `--shard i/n` (runs whose index ≡ i mod n) is deterministic and every run is in exactly one
 //! shard. Each finished run writes `runs/<id>/result.json` atomically; `--resume` skips those, so
 //! a killed sweep loses at most the runs in flight. `--summarise DIR...` merges shards.
 
@@ -180,7 +180,10 @@ pub fn load(path: &Path) -> Result<Sweep, ConfigError> {
     } else {
         s.configs.iter().cloned().map(Some).collect()
     };
-    let fixed: Vec<String> = s.set.iter().map(|(k, v)| override_text(k, v)).collect();
+    // Runs go in parallel, one compute thread each, unless the sweep file says otherwise.
+    let fixed: Vec<String> = std::iter::once("train.threads=1".to_string())
+        .chain(s.set.iter().map(|(k, v)| override_text(k, v)))
+        .collect();
     let axes: Vec<String> = s.grid.keys().cloned().collect();
     let mut combos: Vec<Vec<(String, toml::Value)>> = vec![Vec::new()];
     for (k, vals) in &s.grid {

@@ -105,7 +105,11 @@ pub fn make_algorithm(config: &Config, policy: &ActorCritic) -> Result<Box<dyn A
             Box::new(reinforce::Reinforce::new(config.reinforce.clone(), policy)?)
         }
         AlgoName::A2c => Box::new(a2c::A2c::new(config.a2c.clone(), policy)?),
-        AlgoName::Ppo => Box::new(ppo::Ppo::new(config.ppo.clone(), policy)?),
+        AlgoName::Ppo => Box::new(ppo::Ppo::new(
+            config.ppo.clone(),
+            policy,
+            config.train.threads,
+        )?),
         AlgoName::Mc => candle_core::bail!(
             "`mc` is tabular and has no network: train it with `tabular::train_mc`"
         ),

@@ -68,15 +68,21 @@ impl Optim {
     ) -> Result<f32> {
         let t0 = Instant::now();
         let mut grads = loss.backward()?;
+        self.profile.backward += t0.elapsed();
+        self.clip_step(&mut grads, vars, max_norm)
+    }
+
+    /// Clips the global gradient norm of `vars` in `grads` to `max_norm` and steps. Returns the
+    /// norm before clipping.
+    pub fn clip_step(&mut self, grads: &mut GradStore, vars: &[Var], max_norm: f32) -> Result<f32> {
         let t1 = Instant::now();
-        let norm = clip_grad_norm(&mut grads, vars, max_norm)?;
+        let norm = clip_grad_norm(grads, vars, max_norm)?;
         let t2 = Instant::now();
         match &mut self.kind {
-            OptimKind::Adam(o) => o.step(&grads)?,
-            OptimKind::RmsProp(o) => o.step(&grads)?,
+            OptimKind::Adam(o) => o.step(grads)?,
+            OptimKind::RmsProp(o) => o.step(grads)?,
         }
         let p = &mut self.profile;
-        p.backward += t1 - t0;
         p.grad_clip += t2 - t1;
         p.optimizer += t2.elapsed();
         Ok(norm)
