@@ -439,6 +439,8 @@ pub struct A2cConfig {
     pub max_grad_norm: f32,
     /// Normalise advantages per batch.
     pub normalize_advantages: bool,
+    /// Scale rewards by the running std of the discounted return (clipped at ±10).
+    pub normalize_rewards: bool,
 }
 
 impl Default for A2cConfig {
@@ -455,6 +457,7 @@ impl Default for A2cConfig {
             ent_coef: 0.0,
             max_grad_norm: 0.5,
             normalize_advantages: false,
+            normalize_rewards: false,
         }
     }
 }
@@ -493,6 +496,8 @@ pub struct PpoConfig {
     pub max_grad_norm: f32,
     /// Normalise advantages per minibatch.
     pub normalize_advantages: bool,
+    /// Scale rewards by the running std of the discounted return (clipped at ±10).
+    pub normalize_rewards: bool,
 }
 
 impl Default for PpoConfig {
@@ -513,6 +518,7 @@ impl Default for PpoConfig {
             ent_coef: 0.01,
             max_grad_norm: 0.5,
             normalize_advantages: true,
+            normalize_rewards: false,
         }
     }
 }

@@ -33,7 +33,7 @@ pub struct MetricsRow {
 }
 
 /// Column names of `metrics.csv`, in order.
-pub const COLUMNS: [&str; 15] = [
+pub const COLUMNS: [&str; 16] = [
     "env_steps",
     "episodes",
     "mean_return",
@@ -46,6 +46,7 @@ pub const COLUMNS: [&str; 15] = [
     "clip_fraction",
     "explained_variance",
     "learning_rate",
+    "grad_norm",
     "steps_per_second",
     "wall_s",
     "eval_success_rate",
@@ -68,6 +69,7 @@ impl MetricsRow {
             format!("{:.4}", s.clip_fraction),
             format!("{:.4}", s.explained_variance),
             format!("{:.3e}", s.learning_rate),
+            format!("{:.4}", s.grad_norm),
             format!("{:.0}", self.steps_per_second),
             format!("{:.2}", self.wall_s),
             self.eval_success_rate

@@ -173,7 +173,7 @@ fn ppo_ratio_is_one_on_the_first_minibatch_of_the_first_epoch() {
     config.ppo.minibatch_size = 32;
     config.ppo.epochs = 2;
     let (mut policy, mut env, mut rng) = flightschool::train::build(&config).unwrap();
-    let mut ppo = Ppo::new(config.ppo.clone(), &policy, 2).unwrap();
+    let mut ppo = Ppo::new(config.ppo.clone(), &policy, 2, config.env.num_envs).unwrap();
     for _ in 0..3 {
         let update = ppo.update(&mut env, &mut policy, &mut rng, 0.0).unwrap();
         assert_eq!(update.env_steps, 128);

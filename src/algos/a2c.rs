@@ -2,7 +2,7 @@
 
 use super::optim::Optim;
 use super::ppo::gather_rows;
-use super::rollout::Rollout;
+use super::rollout::{RewardNorm, Rollout};
 use super::{explained_variance, Algorithm, Profile, Update, UpdateStats};
 use crate::config::A2cConfig;
 use crate::policy::ActorCritic;
@@ -19,13 +19,14 @@ pub struct A2c {
 }
 
 impl A2c {
-    /// A learner with RMSprop over all of `policy`'s variables.
-    pub fn new(cfg: A2cConfig, policy: &ActorCritic) -> Result<A2c> {
+    /// A learner with RMSprop over all of `policy`'s variables, collecting from `num_envs` worlds.
+    pub fn new(cfg: A2cConfig, policy: &ActorCritic, num_envs: usize) -> Result<A2c> {
         let optim = Optim::rmsprop(policy.vars(), cfg.learning_rate, cfg.rms_alpha, cfg.rms_eps)?;
+        let reward_norm = cfg.normalize_rewards.then(|| RewardNorm::new(num_envs));
         Ok(A2c {
             cfg,
             optim,
-            rollout: Rollout::default(),
+            rollout: Rollout::new(reward_norm),
             loss_forward: std::time::Duration::ZERO,
         })
     }

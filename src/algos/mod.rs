@@ -104,11 +104,16 @@ pub fn make_algorithm(config: &Config, policy: &ActorCritic) -> Result<Box<dyn A
         AlgoName::Reinforce => {
             Box::new(reinforce::Reinforce::new(config.reinforce.clone(), policy)?)
         }
-        AlgoName::A2c => Box::new(a2c::A2c::new(config.a2c.clone(), policy)?),
+        AlgoName::A2c => Box::new(a2c::A2c::new(
+            config.a2c.clone(),
+            policy,
+            config.env.num_envs,
+        )?),
         AlgoName::Ppo => Box::new(ppo::Ppo::new(
             config.ppo.clone(),
             policy,
             config.train.threads,
+            config.env.num_envs,
         )?),
         AlgoName::Mc => candle_core::bail!(
             "`mc` is tabular and has no network: train it with `tabular::train_mc`"

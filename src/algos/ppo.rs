@@ -1,7 +1,7 @@
 //! PPO with a clipped ratio (Schulman et al. 2017), following CleanRL's `ppo.py`.
 
 use super::optim::Optim;
-use super::rollout::Rollout;
+use super::rollout::{RewardNorm, Rollout};
 use super::{explained_variance, Algorithm, Profile, Update, UpdateStats};
 use crate::config::PpoConfig;
 use crate::policy::ActorCritic;
@@ -123,14 +123,21 @@ fn slice_grads(
 
 impl Ppo {
     /// A learner with Adam (ε from the config, no weight decay) over all of `policy`'s variables.
-    /// `threads` computes each minibatch's gradient data-parallel on that many threads.
-    pub fn new(cfg: PpoConfig, policy: &ActorCritic, threads: usize) -> Result<Ppo> {
+    /// `threads` computes each minibatch's gradient data-parallel on that many threads;
+    /// `num_envs` is the number of worlds it will collect from.
+    pub fn new(
+        cfg: PpoConfig,
+        policy: &ActorCritic,
+        threads: usize,
+        num_envs: usize,
+    ) -> Result<Ppo> {
         let optim = Optim::adam(policy.vars(), cfg.learning_rate, cfg.adam_eps, 0.0)?;
+        let reward_norm = cfg.normalize_rewards.then(|| RewardNorm::new(num_envs));
         Ok(Ppo {
             threads: threads.max(1),
             cfg,
             optim,
-            rollout: Rollout::default(),
+            rollout: Rollout::new(reward_norm),
             loss_forward: std::time::Duration::ZERO,
             first_minibatch_ratio_dev: f32::NAN,
         })

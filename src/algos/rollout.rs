@@ -33,10 +33,67 @@ pub struct Rollout {
     pub returns: Vec<f32>,
     /// Time spent stepping worlds and acting.
     pub profile: Profile,
+    /// Scales rewards by the running std of the discounted return, when enabled.
+    pub reward_norm: Option<RewardNorm>,
     scratch: Vec<f32>,
 }
 
+/// Reward scaling as Gymnasium's `NormalizeReward` (and Stable-Baselines3's `VecNormalize`) do
+/// it: each world keeps its discounted return G ← γ·G + r; rewards are divided by the running
+/// standard deviation of G and clipped at ±10. Keeps value targets near unit scale, so the
+/// critic's gradient does not dominate the global gradient-norm clip. Episode returns in logs
+/// and evaluation stay in the world's own units.
+#[derive(Debug, Clone)]
+pub struct RewardNorm {
+    returns: Vec<f64>,
+    mean: f64,
+    var: f64,
+    count: f64,
+}
+
+impl RewardNorm {
+    /// A normaliser for `n` worlds.
+    pub fn new(n: usize) -> RewardNorm {
+        RewardNorm {
+            returns: vec![0.0; n],
+            mean: 0.0,
+            var: 1.0,
+            count: 1e-4,
+        }
+    }
+
+    /// Folds one step of rewards (one per world, `done` where the episode ended) into the
+    /// statistics and returns the scale to divide them by.
+    fn observe(&mut self, rewards: &[f32], dones: &[bool], gamma: f32) -> f32 {
+        let n = rewards.len() as f64;
+        for (g, &r) in self.returns.iter_mut().zip(rewards) {
+            *g = *g * gamma as f64 + r as f64;
+        }
+        let m = self.returns.iter().sum::<f64>() / n;
+        let v = self.returns.iter().map(|g| (g - m).powi(2)).sum::<f64>() / n;
+        let delta = m - self.mean;
+        let total = self.count + n;
+        self.mean += delta * n / total;
+        self.var = (self.var * self.count + v * n + delta * delta * self.count * n / total) / total;
+        self.count = total;
+        for (g, &d) in self.returns.iter_mut().zip(dones) {
+            if d {
+                *g = 0.0;
+            }
+        }
+        (self.var + 1e-8).sqrt() as f32
+    }
+}
+
 impl Rollout {
+    /// An empty buffer, scaling rewards with `reward_norm` when given.
+    pub fn new(reward_norm: Option<RewardNorm>) -> Rollout {
+        Rollout {
+            reward_norm,
+            ..Rollout::default()
+        }
+    }
+
     /// Samples in the batch.
     pub fn len(&self) -> usize {
         self.n_steps * self.n_envs
@@ -94,6 +151,12 @@ impl Rollout {
                 self.dones.push(step.terminated || step.truncated);
                 if step.truncated && !step.terminated {
                     final_rows.extend_from_slice(&env.final_obs[i * d..(i + 1) * d]);
+                }
+            }
+            if let Some(norm) = &mut self.reward_norm {
+                let scale = norm.observe(&self.rewards[base..], &self.dones[base..], gamma);
+                for r in &mut self.rewards[base..] {
+                    *r = (*r / scale).clamp(-10.0, 10.0);
                 }
             }
             if !final_rows.is_empty() {
