@@ -1,7 +1,7 @@
 //! Learning tests: small seeded runs of bounded length must land the drone on held-out
 //! episodes (deterministic actions) far more often than a uniformly random policy does.
 //! Measured when written (random policy 0.6% on these episodes): REINFORCE 11.5% after 200k
-//! steps, PPO 12.5–22% after 300k (PPO's landings take off after ~1M), A2C 51% after 700k.
+//! steps, PPO 22% after 300k (with its learning rate decayed to 0 over those 300k), A2C 51% after 700k.
 
 use flightschool::config::Config;
 use flightschool::eval::{run_random_episodes, EvalOptions};
@@ -61,7 +61,7 @@ fn reinforce_lands_five_times_as_often_as_random() {
 fn ppo_clearly_beats_random() {
     let (trained, random) = trained_and_random("landing2d-ppo.toml", 300_000);
     assert!(
-        trained >= (10.0 * random).max(0.05),
+        trained >= (10.0 * random).max(0.10),
         "PPO landed {trained}, random {random}"
     );
 }
