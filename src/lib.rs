@@ -13,6 +13,7 @@ pub mod eval;
 pub mod metrics;
 pub mod plot;
 pub mod policy;
+pub mod progress;
 pub mod sweep;
 pub mod tabular;
 pub mod train;

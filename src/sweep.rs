@@ -25,7 +25,6 @@ use crate::metrics::MetricsRow;
 use crate::plot::{draw_panels, Line, Panel};
 use crate::train::{train, TrainOptions};
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -334,19 +333,7 @@ pub fn run(sweep: &Sweep, opts: &SweepOptions) -> Result<Summary> {
     }
     .min(todo.len().max(1));
     let total_steps: u64 = todo.iter().map(|r| r.config.train.total_steps).sum();
-    let bar = if opts.progress {
-        let b = ProgressBar::new(total_steps);
-        b.set_style(
-            ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} env steps  {per_sec}  {msg}",
-            )
-            .expect("a valid template")
-            .progress_chars("=> "),
-        );
-        b
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = crate::progress::bar(total_steps, "env steps", opts.progress);
     let say = |line: String| {
         if opts.progress {
             bar.println(line);

@@ -6,9 +6,8 @@ use crate::algos::mc::{evaluate_table, save_table, McEpisode, McLearner};
 use crate::config::{Config, EnvName};
 use crate::eval::{EvalOptions, EvalReport};
 use crate::plot::{draw_panels, Line, Panel};
-use crate::train::{default_run_dir, TrainOptions, TrainReport};
+use crate::train::{TrainOptions, TrainReport};
 use anyhow::{bail, Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -65,33 +64,14 @@ fn check_world(config: &Config) -> Result<()> {
 /// have no periodic evaluation) and `curves.svg` to the run directory.
 pub fn train_mc(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
     check_world(config)?;
-    let run_dir = opts
-        .run_dir
-        .clone()
-        .unwrap_or_else(|| default_run_dir(config));
-    std::fs::create_dir_all(&run_dir)
-        .with_context(|| format!("{}: cannot create run directory", run_dir.display()))?;
-    std::fs::write(run_dir.join("config.toml"), config.to_toml())
-        .with_context(|| format!("{}: cannot write config.toml", run_dir.display()))?;
+    let run_dir = crate::train::prepare_run_dir(config, opts)?;
     let csv_path = run_dir.join("episodes.csv");
     let csv_err = || format!("{}: cannot write episodes.csv", run_dir.display());
     let mut csv = std::io::BufWriter::new(std::fs::File::create(&csv_path).with_context(csv_err)?);
     writeln!(csv, "episode,return,length,targets,outcome,epsilon").with_context(csv_err)?;
 
     let total = config.mc.episodes;
-    let bar = if opts.progress {
-        let bar = ProgressBar::new(total);
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} episodes  {per_sec}  {msg}",
-            )
-            .expect("a valid template")
-            .progress_chars("=> "),
-        );
-        bar
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = crate::progress::bar(total, "episodes", opts.progress);
     let mut learner = McLearner::new(&config.targets2d, &config.mc, config.train.seed);
     let mut episodes: Vec<McEpisode> = Vec::with_capacity(total as usize);
     let start = Instant::now();
@@ -415,17 +395,7 @@ pub fn mc_study(base: &Config, opts: &StudyOptions) -> Result<Vec<SummaryRow>> {
             }
         }
     }
-    let bar = if opts.progress {
-        let bar = ProgressBar::new(jobs.len() as u64);
-        bar.set_style(
-            ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} runs  {msg}")
-                .expect("a valid template")
-                .progress_chars("=> "),
-        );
-        bar
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = crate::progress::bar(jobs.len() as u64, "runs", opts.progress);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads.max(1))
         .build()

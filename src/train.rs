@@ -9,7 +9,6 @@ use crate::metrics::{CsvLog, EpisodeWindow, MetricsRow};
 use crate::policy::ActorCritic;
 use crate::worlds::{make_world, VecEnv};
 use anyhow::{bail, Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
@@ -61,6 +60,19 @@ pub fn default_run_dir(config: &Config) -> PathBuf {
     ))
 }
 
+/// Creates the run directory (`--run-dir` or the default) and writes the resolved config into it.
+pub fn prepare_run_dir(config: &Config, opts: &TrainOptions) -> Result<PathBuf> {
+    let run_dir = opts
+        .run_dir
+        .clone()
+        .unwrap_or_else(|| default_run_dir(config));
+    std::fs::create_dir_all(&run_dir)
+        .with_context(|| format!("{}: cannot create run directory", run_dir.display()))?;
+    std::fs::write(run_dir.join("config.toml"), config.to_toml())
+        .with_context(|| format!("{}: cannot write config.toml", run_dir.display()))?;
+    Ok(run_dir)
+}
+
 /// Builds the seeded policy and vectorised world of a run.
 pub fn build(config: &Config) -> Result<(ActorCritic, VecEnv, ChaCha8Rng)> {
     let mut rng = ChaCha8Rng::seed_from_u64(config.train.seed);
@@ -77,14 +89,7 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
     if config.train.algo == crate::config::AlgoName::Mc {
         return crate::tabular::train_mc(config, opts);
     }
-    let run_dir = opts
-        .run_dir
-        .clone()
-        .unwrap_or_else(|| default_run_dir(config));
-    std::fs::create_dir_all(&run_dir)
-        .with_context(|| format!("{}: cannot create run directory", run_dir.display()))?;
-    std::fs::write(run_dir.join("config.toml"), config.to_toml())
-        .with_context(|| format!("{}: cannot write config.toml", run_dir.display()))?;
+    let run_dir = prepare_run_dir(config, opts)?;
 
     let (mut policy, mut env, mut rng) = build(config)?;
     let mut env_steps = 0u64;
@@ -107,20 +112,7 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
         .with_context(|| format!("{}: cannot write metrics.csv", run_dir.display()))?;
 
     let total = config.train.total_steps;
-    let bar = if opts.progress {
-        let bar = ProgressBar::new(total);
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} steps  {per_sec}  {msg}",
-            )
-            .expect("a valid template")
-            .progress_chars("=> "),
-        );
-        bar.set_position(env_steps);
-        bar
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = crate::progress::bar(total, "steps", opts.progress);
     let eval_opts = EvalOptions {
         episodes: config.train.eval_episodes,
         seed: config.train.seed.wrapping_add(1),

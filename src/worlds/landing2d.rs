@@ -44,22 +44,7 @@ const TERMS_SEED: &[&str] = &[
     "timeout",
 ];
 
-/// The drone's kinematic state, read from rapier.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DroneState {
-    /// Centre x, m.
-    pub x: f32,
-    /// Centre y, m.
-    pub y: f32,
-    /// Velocity x, m/s.
-    pub vx: f32,
-    /// Velocity y, m/s.
-    pub vy: f32,
-    /// Tilt, rad, counter-clockwise positive, in (−π, π].
-    pub angle: f32,
-    /// Angular velocity, rad/s.
-    pub angvel: f32,
-}
+pub use super::planar::DroneState;
 
 /// One `landing2d` world.
 pub struct Landing2d {
@@ -130,17 +115,7 @@ impl Landing2d {
 
     /// The drone's current state.
     pub fn state(&self) -> DroneState {
-        let body = &self.physics.bodies[self.drone];
-        let t = body.translation();
-        let v = body.linvel();
-        DroneState {
-            x: t.x,
-            y: t.y,
-            vx: v.x,
-            vy: v.y,
-            angle: body.rotation().angle(),
-            angvel: body.angvel(),
-        }
+        DroneState::of(&self.physics.bodies[self.drone])
     }
 
     /// Remaining fuel.

@@ -1,6 +1,7 @@
 //! Worlds: one small Gymnasium-style interface, the vectorised runner, one module per world.
 
 pub mod landing2d;
+pub mod planar;
 pub mod targets2d;
 mod vec_env;
 

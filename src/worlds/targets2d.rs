@@ -43,22 +43,7 @@ pub const OBS_ANGVEL_SCALE: f32 = 10.0;
 
 const TERMS: &[&str] = &["distance", "reached", "failure"];
 
-/// The drone's kinematic state, read from rapier.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DroneState {
-    /// Centre x, m.
-    pub x: f32,
-    /// Centre y, m.
-    pub y: f32,
-    /// Velocity x, m/s.
-    pub vx: f32,
-    /// Velocity y, m/s.
-    pub vy: f32,
-    /// Tilt, rad, counter-clockwise positive, in (−π, π].
-    pub angle: f32,
-    /// Angular velocity, rad/s, counter-clockwise positive.
-    pub angvel: f32,
-}
+pub use super::planar::DroneState;
 
 /// The (left, right) throttles of discrete action `index` (left = index / 5, right = index % 5).
 pub fn discrete_throttles(index: usize) -> (f32, f32) {
@@ -136,17 +121,7 @@ impl Targets2d {
 
     /// The drone's current state.
     pub fn state(&self) -> DroneState {
-        let body = &self.physics.bodies[self.drone];
-        let t = body.translation();
-        let v = body.linvel();
-        DroneState {
-            x: t.x,
-            y: t.y,
-            vx: v.x,
-            vy: v.y,
-            angle: body.rotation().angle(),
-            angvel: body.angvel(),
-        }
+        DroneState::of(&self.physics.bodies[self.drone])
     }
 
     /// This episode's targets, in order.

@@ -1,0 +1,41 @@
+//! What the 2D worlds share: the kinematic state of a planar drone read from rapier2d.
+
+use rapier2d::prelude::RigidBody;
+
+/// A planar drone's kinematic state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DroneState {
+    /// Centre x, m.
+    pub x: f32,
+    /// Centre y, m.
+    pub y: f32,
+    /// Velocity x, m/s.
+    pub vx: f32,
+    /// Velocity y, m/s.
+    pub vy: f32,
+    /// Tilt, rad, counter-clockwise positive, in (−π, π].
+    pub angle: f32,
+    /// Angular velocity, rad/s, counter-clockwise positive.
+    pub angvel: f32,
+}
+
+impl DroneState {
+    /// Reads the state of `body`.
+    pub fn of(body: &RigidBody) -> DroneState {
+        let t = body.translation();
+        let v = body.linvel();
+        DroneState {
+            x: t.x,
+            y: t.y,
+            vx: v.x,
+            vy: v.y,
+            angle: body.rotation().angle(),
+            angvel: body.angvel(),
+        }
+    }
+
+    /// Speed, m/s.
+    pub fn speed(&self) -> f32 {
+        (self.vx * self.vx + self.vy * self.vy).sqrt()
+    }
+}
