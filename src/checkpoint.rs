@@ -122,17 +122,22 @@ pub fn save_policy(
     config: &Config,
     env_steps: u64,
 ) -> Result<(), CheckpointError> {
-    let tensors = policy.named_tensors().map_err(|e| CheckpointError::Tensor {
-        path: path.to_path_buf(),
-        name: "*".into(),
-        detail: e.to_string(),
-    })?;
+    let tensors = policy
+        .named_tensors()
+        .map_err(|e| CheckpointError::Tensor {
+            path: path.to_path_buf(),
+            name: "*".into(),
+            detail: e.to_string(),
+        })?;
     let mut meta = HashMap::new();
     meta.insert("format".into(), POLICY_FORMAT.into());
     meta.insert("env".into(), config.env.name.as_str().into());
     meta.insert("algo".into(), config.train.algo.as_str().into());
     meta.insert("obs_dim".into(), policy.obs_dim.to_string());
-    meta.insert("action".into(), action_json(&policy.action_space).to_string());
+    meta.insert(
+        "action".into(),
+        action_json(&policy.action_space).to_string(),
+    );
     meta.insert("architecture".into(), policy.describe().to_string());
     meta.insert("config".into(), config.to_toml());
     meta.insert("env_steps".into(), env_steps.to_string());

@@ -145,7 +145,11 @@ fn run_train(args: TrainArgs) -> Result<()> {
     let dir = report.run_dir.display();
     println!(
         "{} after {} env steps in {:.1} s ({:.0} steps/s)",
-        if report.interrupted { "stopped" } else { "done" },
+        if report.interrupted {
+            "stopped"
+        } else {
+            "done"
+        },
         report.env_steps,
         report.wall_s,
         report.env_steps as f64 / report.wall_s.max(1e-9)

@@ -96,6 +96,7 @@ pub fn run_episodes(
     opts: &EvalOptions,
 ) -> Result<Vec<EpisodeResult>> {
     let n = opts.num_envs.clamp(1, opts.episodes.max(1));
+    let config = &config.for_evaluation();
     let worlds = (0..n).map(|_| make_world(config)).collect();
     let mut env = VecEnv::new(worlds, opts.seed);
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5A5A);
@@ -157,7 +158,8 @@ pub fn summarise(results: &[EpisodeResult], opts: &EvalOptions) -> EvalReport {
         .map(|r| (r.ret as f64 - mean_return).powi(2))
         .sum::<f64>()
         / n;
-    let rate = |f: &dyn Fn(&EpisodeResult) -> bool| results.iter().filter(|r| f(r)).count() as f64 / n;
+    let rate =
+        |f: &dyn Fn(&EpisodeResult) -> bool| results.iter().filter(|r| f(r)).count() as f64 / n;
     let outcomes = Outcome::ALL
         .iter()
         .map(|&o| (o.as_str(), rate(&|r| r.outcome == o)))

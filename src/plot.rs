@@ -53,7 +53,9 @@ fn draw_panel(area: &DrawingArea<SVGBackend, Shift>, panel: &Panel) -> Result<()
     });
     let (y0, y1) = all_y
         .filter(|y| y.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| (a.min(y), b.max(y)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+            (a.min(y), b.max(y))
+        });
     if !x0.is_finite() || !y0.is_finite() {
         return Ok(());
     }
@@ -88,11 +90,17 @@ fn draw_panel(area: &DrawingArea<SVGBackend, Shift>, panel: &Panel) -> Result<()
             let mut poly: Vec<(f64, f64)> = line.band.iter().map(|b| (b.0, b.2)).collect();
             poly.extend(line.band.iter().rev().map(|b| (b.0, b.1)));
             chart
-                .draw_series(std::iter::once(Polygon::new(poly, colour.mix(0.2).filled())))
+                .draw_series(std::iter::once(Polygon::new(
+                    poly,
+                    colour.mix(0.2).filled(),
+                )))
                 .map_err(|e| e.to_string())?;
         }
         let series = chart
-            .draw_series(LineSeries::new(line.points.iter().copied(), colour.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                line.points.iter().copied(),
+                colour.stroke_width(2),
+            ))
             .map_err(|e| e.to_string())?;
         if !line.label.is_empty() {
             series

@@ -66,18 +66,16 @@ pub fn build(config: &Config) -> Result<(ActorCritic, VecEnv, ChaCha8Rng)> {
         .map(|_| make_world(config))
         .collect();
     let env = VecEnv::new(worlds, rng.random());
-    let policy = ActorCritic::new(
-        &config.policy,
-        env.obs_dim(),
-        env.action_space(),
-        &mut rng,
-    )?;
+    let policy = ActorCritic::new(&config.policy, env.obs_dim(), env.action_space(), &mut rng)?;
     Ok((policy, env, rng))
 }
 
 /// Trains as `config` says, writing the run directory. See the module docs.
 pub fn train(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
-    let run_dir = opts.run_dir.clone().unwrap_or_else(|| default_run_dir(config));
+    let run_dir = opts
+        .run_dir
+        .clone()
+        .unwrap_or_else(|| default_run_dir(config));
     std::fs::create_dir_all(&run_dir)
         .with_context(|| format!("{}: cannot create run directory", run_dir.display()))?;
     std::fs::write(run_dir.join("config.toml"), config.to_toml())
@@ -183,7 +181,12 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
     let wall_s = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
 
-    save_policy(&run_dir.join("final.safetensors"), &policy, config, env_steps)?;
+    save_policy(
+        &run_dir.join("final.safetensors"),
+        &policy,
+        config,
+        env_steps,
+    )?;
     let final_eval = evaluate(&mut policy, config, &eval_opts)?;
     if final_eval.success_rate >= best {
         best = final_eval.success_rate;

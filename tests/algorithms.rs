@@ -30,7 +30,12 @@ fn gae_on_a_trajectory_with_a_termination_and_a_truncation() {
     // A1 = (2 + 0.9·0.5 − 0.5) + 0.9·0.8·3.4 = 1.95 + 2.448 = 4.398; A0 = 1 − 0.5 = 0.5.
     let want = [0.5, 4.398, 3.4, 5.3];
     for i in 0..4 {
-        assert!(close(adv[i], want[i], 1e-5), "A{i} = {} ≠ {}", adv[i], want[i]);
+        assert!(
+            close(adv[i], want[i], 1e-5),
+            "A{i} = {} ≠ {}",
+            adv[i],
+            want[i]
+        );
         assert!(close(ret[i], want[i] + 0.5, 1e-5));
     }
     // λ = 1 gives n-step returns: A1 = 2 + 0.9·(3.9) − 0.5.

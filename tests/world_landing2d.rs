@@ -59,7 +59,10 @@ fn main_thruster_gives_twice_the_weight() {
         w.step(&MAIN, &mut obs);
     }
     let a = w.state().vy / (30.0 * FRAME);
-    assert!(close(a, 21.6 - 10.8, 0.02), "net thrust {a} m/s², expected 10.8");
+    assert!(
+        close(a, 21.6 - 10.8, 0.02),
+        "net thrust {a} m/s², expected 10.8"
+    );
 }
 
 #[test]
@@ -108,7 +111,11 @@ fn a_full_tank_lasts_500_frames_on_the_main_engine() {
 #[test]
 fn gentle_upright_touchdown_on_the_platform_is_landed() {
     let top = 2.0 + PLATFORM_HALF.1;
-    let mut w = world(Landing2dConfig::default(), (4.1, top + DRONE_HALF.1 + 0.05), (4.0, 2.0));
+    let mut w = world(
+        Landing2dConfig::default(),
+        (4.1, top + DRONE_HALF.1 + 0.05),
+        (4.0, 2.0),
+    );
     let (step, _) = run(&mut w, NONE, 200);
     assert_eq!(step.info.outcome, Some(Outcome::Landed));
     assert!(step.info.success && step.terminated && !step.truncated);
@@ -121,11 +128,17 @@ fn fast_tilted_side_and_ground_contacts_are_failures() {
     // Too fast.
     let mut w = world(Landing2dConfig::default(), (4.0, above), (4.0, 2.0));
     w.set_motion(0.0, -4.0, 0.0, 0.0);
-    assert_eq!(run(&mut w, NONE, 200).0.info.outcome, Some(Outcome::Crashed));
+    assert_eq!(
+        run(&mut w, NONE, 200).0.info.outcome,
+        Some(Outcome::Crashed)
+    );
     // Too tilted (35°).
     let mut w = world(Landing2dConfig::default(), (4.0, above), (4.0, 2.0));
     w.set_motion(0.0, 0.0, 35f32.to_radians(), 0.0);
-    assert_eq!(run(&mut w, NONE, 200).0.info.outcome, Some(Outcome::Crashed));
+    assert_eq!(
+        run(&mut w, NONE, 200).0.info.outcome,
+        Some(Outcome::Crashed)
+    );
     // Side hit: level with the platform, flying into its edge.
     let mut w = world(Landing2dConfig::default(), (3.0, 2.0), (4.0, 2.0));
     w.set_motion(3.0, 0.0, 0.0, 0.0);
@@ -170,7 +183,10 @@ fn the_drone_cannot_pass_through_the_platform() {
         let (step, _) = run(&mut w, NONE, 200);
         assert_eq!(step.info.outcome, Some(Outcome::Crashed), "vy {vy}");
         let bottom = w.state().y - DRONE_HALF.1;
-        assert!(bottom > top - 0.05, "vy {vy}: bottom {bottom} went below top {top}");
+        assert!(
+            bottom > top - 0.05,
+            "vy {vy}: bottom {bottom} went below top {top}"
+        );
     }
 }
 
@@ -258,8 +274,15 @@ fn reward_terms_sum_to_the_reward_and_progress_telescopes() {
             if s.terminated || s.truncated {
                 if reward == LandingReward::Progress {
                     // Φ(s_T) − Φ(s_0) with Φ ≤ 0 and Φ(s_0) ≥ −(10·~1.3 + 0 + 0).
-                    assert!(progress_sum > -20.0 && progress_sum < 20.0, "{progress_sum}");
-                    let term = if s.info.success { s.info.terms[1] } else { s.info.terms[2] };
+                    assert!(
+                        progress_sum > -20.0 && progress_sum < 20.0,
+                        "{progress_sum}"
+                    );
+                    let term = if s.info.success {
+                        s.info.terms[1]
+                    } else {
+                        s.info.terms[2]
+                    };
                     assert!(term.abs() == 100.0 || s.truncated);
                 }
                 break;

@@ -63,10 +63,11 @@ impl Algorithm for A2c {
         let pg_loss = (&logp * &adv)?.mean_all()?.neg()?;
         let v_loss = (&value - &returns)?.sqr()?.mean_all()?;
         let ent = entropy.mean_all()?;
-        let loss =
-            ((&pg_loss - (&ent * c.ent_coef as f64)?)? + (&v_loss * c.value_coef as f64)?)?;
+        let loss = ((&pg_loss - (&ent * c.ent_coef as f64)?)? + (&v_loss * c.value_coef as f64)?)?;
         let vars = policy.vars();
-        let norm = self.optim.backward_clip_step(&loss, &vars, c.max_grad_norm)?;
+        let norm = self
+            .optim
+            .backward_clip_step(&loss, &vars, c.max_grad_norm)?;
         Ok(Update {
             env_steps: n as u64,
             episodes,

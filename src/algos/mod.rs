@@ -63,10 +63,9 @@ pub trait Algorithm {
 /// Builds the algorithm the config names, with its optimiser over `policy`'s variables.
 pub fn make_algorithm(config: &Config, policy: &ActorCritic) -> Result<Box<dyn Algorithm>> {
     Ok(match config.train.algo {
-        AlgoName::Reinforce => Box::new(reinforce::Reinforce::new(
-            config.reinforce.clone(),
-            policy,
-        )?),
+        AlgoName::Reinforce => {
+            Box::new(reinforce::Reinforce::new(config.reinforce.clone(), policy)?)
+        }
         AlgoName::A2c => Box::new(a2c::A2c::new(config.a2c.clone(), policy)?),
         AlgoName::Ppo => Box::new(ppo::Ppo::new(config.ppo.clone(), policy)?),
     })

@@ -48,7 +48,12 @@ impl Optim {
 
     /// Back-propagates `loss`, clips the global gradient norm of `vars` to `max_norm`, steps.
     /// Returns the norm before clipping.
-    pub fn backward_clip_step(&mut self, loss: &Tensor, vars: &[Var], max_norm: f32) -> Result<f32> {
+    pub fn backward_clip_step(
+        &mut self,
+        loss: &Tensor,
+        vars: &[Var],
+        max_norm: f32,
+    ) -> Result<f32> {
         let mut grads = loss.backward()?;
         let norm = clip_grad_norm(&mut grads, vars, max_norm)?;
         match self {

@@ -57,9 +57,9 @@ impl Algorithm for Ppo {
             c.learning_rate
         };
         self.optim.set_lr(lr);
-        let episodes =
-            self.rollout
-                .collect(env, policy, rng, c.n_steps, c.gamma, c.gae_lambda)?;
+        let episodes = self
+            .rollout
+            .collect(env, policy, rng, c.n_steps, c.gamma, c.gae_lambda)?;
         let r = &self.rollout;
         let batch = r.len();
         let d = policy.obs_dim;
@@ -103,16 +103,14 @@ impl Algorithm for Ppo {
                     (v_err.mean_all()? * 0.5)?
                 };
                 let ent = entropy.mean_all()?;
-                let loss = ((&pg_loss - (&ent * c.ent_coef as f64)?)?
-                    + (&v_loss * c.value_coef as f64)?)?;
-                let norm = self.optim.backward_clip_step(&loss, &vars, c.max_grad_norm)?;
+                let loss =
+                    ((&pg_loss - (&ent * c.ent_coef as f64)?)? + (&v_loss * c.value_coef as f64)?)?;
+                let norm = self
+                    .optim
+                    .backward_clip_step(&loss, &vars, c.max_grad_norm)?;
 
                 let lr_vals: Vec<f32> = log_ratio.to_vec1()?;
-                let kl = lr_vals
-                    .iter()
-                    .map(|&l| (l.exp() - 1.0) - l)
-                    .sum::<f32>()
-                    / n as f32;
+                let kl = lr_vals.iter().map(|&l| (l.exp() - 1.0) - l).sum::<f32>() / n as f32;
                 let clip_frac = lr_vals
                     .iter()
                     .filter(|&&l| (l.exp() - 1.0).abs() > c.clip)

@@ -74,7 +74,8 @@ impl Algorithm for Reinforce {
                 }
                 let step = env.steps[i];
                 t.obs.extend_from_slice(&self.obs_buf[i * d..(i + 1) * d]);
-                t.actions.extend_from_slice(&out.actions[i * w..(i + 1) * w]);
+                t.actions
+                    .extend_from_slice(&out.actions[i * w..(i + 1) * w]);
                 t.rewards.push(step.reward);
                 if step.terminated || step.truncated {
                     t.record = Some(EpisodeRecord {

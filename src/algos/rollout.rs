@@ -91,7 +91,8 @@ impl Rollout {
             if !final_rows.is_empty() {
                 policy.prepare_obs(&final_rows, false, &mut final_norm);
                 let v = policy.values(&final_norm)?;
-                let truncated = (0..n).filter(|&i| env.steps[i].truncated && !env.steps[i].terminated);
+                let truncated =
+                    (0..n).filter(|&i| env.steps[i].truncated && !env.steps[i].terminated);
                 for (i, vi) in truncated.zip(v) {
                     self.rewards[base + i] += gamma * vi;
                 }

@@ -84,15 +84,19 @@ impl ActorCritic {
         let mut params = Params::new();
         let init_kind = cfg.init;
         let init_for = |last_gain: f32| {
-            move |out: usize, inp: usize, is_last: bool, mut rng: &mut dyn rand::RngCore| match init_kind
-            {
-                Init::Orthogonal => {
-                    let gain = if is_last { last_gain } else { 2f32.sqrt() };
-                    (orthogonal(out, inp, gain, &mut rng), vec![0.0; out])
-                }
-                Init::Torch => {
-                    let bound = 1.0 / (inp as f32).sqrt();
-                    (uniform(out * inp, bound, &mut rng), uniform(out, bound, &mut rng))
+            move |out: usize, inp: usize, is_last: bool, mut rng: &mut dyn rand::RngCore| {
+                match init_kind {
+                    Init::Orthogonal => {
+                        let gain = if is_last { last_gain } else { 2f32.sqrt() };
+                        (orthogonal(out, inp, gain, &mut rng), vec![0.0; out])
+                    }
+                    Init::Torch => {
+                        let bound = 1.0 / (inp as f32).sqrt();
+                        (
+                            uniform(out * inp, bound, &mut rng),
+                            uniform(out, bound, &mut rng),
+                        )
+                    }
                 }
             }
         };
@@ -115,7 +119,10 @@ impl ActorCritic {
                 &mut params,
                 &mut |o, i, l| hidden_init(o, i, l, rng),
             )?;
-            let width = *cfg.hidden.last().expect("validated: at least one hidden layer");
+            let width = *cfg
+                .hidden
+                .last()
+                .expect("validated: at least one hidden layer");
             let actor = Mlp::build(
                 "policy",
                 width,
@@ -241,8 +248,14 @@ impl ActorCritic {
             values,
         };
         for (row, action) in head.chunks(head_size).zip(out.actions.chunks_mut(width)) {
-            out.logp
-                .push(sample_row(self.kind, row, &log_std, deterministic, rng, action));
+            out.logp.push(sample_row(
+                self.kind,
+                row,
+                &log_std,
+                deterministic,
+                rng,
+                action,
+            ));
         }
         Ok(out)
     }

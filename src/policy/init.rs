@@ -7,7 +7,11 @@ use rand_distr::{Distribution, StandardNormal};
 /// `torch.nn.init.orthogonal_` makes it: QR of a Gaussian matrix with the signs of R's diagonal.
 pub fn orthogonal(rows: usize, cols: usize, gain: f32, rng: &mut impl Rng) -> Vec<f32> {
     // Work on the tall orientation (n ≥ m), orthonormalise its m columns, transpose back if needed.
-    let (n, m) = if rows >= cols { (rows, cols) } else { (cols, rows) };
+    let (n, m) = if rows >= cols {
+        (rows, cols)
+    } else {
+        (cols, rows)
+    };
     let mut a: Vec<Vec<f64>> = (0..m)
         .map(|_| (0..n).map(|_| StandardNormal.sample(rng)).collect())
         .collect();

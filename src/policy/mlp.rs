@@ -160,12 +160,16 @@ impl Mlp {
             .iter()
             .map(|l| {
                 let v = match l {
-                    Layer::Linear { weight, bias, w, .. } => {
+                    Layer::Linear {
+                        weight, bias, w, ..
+                    } => {
                         let (o, i) = w.dims2().unwrap_or((0, 0));
                         json!({"index": index, "type": "linear", "in": i, "out": o,
                                "weight": weight, "bias": bias})
                     }
-                    Layer::LayerNorm { weight, bias, w, .. } => {
+                    Layer::LayerNorm {
+                        weight, bias, w, ..
+                    } => {
                         json!({"index": index, "type": "layer_norm", "size": w.dims1().unwrap_or(0),
                                "eps": LAYER_NORM_EPS, "weight": weight, "bias": bias})
                     }

@@ -77,7 +77,9 @@ mod tests {
     #[test]
     fn running_stats_match_the_batch_stats() {
         let mut n = ObsNorm::new(2);
-        let data: Vec<f32> = (0..100).flat_map(|i| [i as f32, 2.0 * i as f32 + 1.0]).collect();
+        let data: Vec<f32> = (0..100)
+            .flat_map(|i| [i as f32, 2.0 * i as f32 + 1.0])
+            .collect();
         n.update(&data[..60]);
         n.update(&data[60..]);
         assert!((n.mean[0] - 49.5).abs() < 1e-3);

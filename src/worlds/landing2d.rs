@@ -7,7 +7,7 @@
 //! platform's top gently and upright, as a crash otherwise.
 
 use super::{ActionSpace, Info, Outcome, Step, World};
-use crate::config::{LandingActions, LandingReward, Landing2dConfig};
+use crate::config::{Landing2dConfig, LandingActions, LandingReward};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rapier2d::prelude::*;
@@ -321,14 +321,22 @@ fn build_physics(
     );
     (
         physics,
-        (drone_body, drone_collider, platform_collider, ground_collider),
+        (
+            drone_body,
+            drone_collider,
+            platform_collider,
+            ground_collider,
+        ),
     )
 }
 
 /// Draws a platform centre and a drone spawn, redrawing while they are within 0.5 m.
 pub fn draw_spawn(rng: &mut impl Rng) -> ((f32, f32), (f32, f32)) {
     loop {
-        let platform: (f32, f32) = (rng.random_range(1.0..6.5), 5.0 - rng.random_range(0.0..4.5f32));
+        let platform: (f32, f32) = (
+            rng.random_range(1.0..6.5),
+            5.0 - rng.random_range(0.0..4.5f32),
+        );
         let drone: (f32, f32) = (rng.random_range(1.0..=7.0), rng.random_range(3.5..=5.5));
         let gap_x = ((drone.0 - platform.0).abs() - DRONE_HALF.0 - PLATFORM_HALF.0).max(0.0);
         let gap_y = ((drone.1 - platform.1).abs() - DRONE_HALF.1 - PLATFORM_HALF.1).max(0.0);

@@ -1,6 +1,7 @@
 //! Worlds: one small Gymnasium-style interface, the vectorised runner, one module per world.
 
 pub mod landing2d;
+pub mod quad3d;
 mod vec_env;
 
 pub use vec_env::{EpisodeRecord, VecEnv};
@@ -125,5 +126,8 @@ pub trait World: Send {
 pub fn make_world(config: &Config) -> Box<dyn World> {
     match config.env.name {
         EnvName::Landing2d => Box::new(landing2d::Landing2d::new(config.landing2d.clone())),
+        EnvName::Hover3d => Box::new(quad3d::hover3d(&config.quad3d)),
+        EnvName::Navigate3d => Box::new(quad3d::navigate3d(&config.quad3d)),
+        EnvName::Mission3d => Box::new(quad3d::mission3d(&config.quad3d)),
     }
 }

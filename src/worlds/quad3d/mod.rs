@@ -1,0 +1,765 @@
+//! The 3D quadrotor worlds (SPEC 2.3): a Crazyflie-class vehicle in rapier3d, its sensors, the
+//! seed's reward, and the tasks `hover3d` ([`hover`]), `navigate3d` ([`navigate`]) and
+//! `mission3d` ([`mission`]).
+//!
+//! ## Vehicle
+//! Body frame x forward, y left, z up (FLU); world z up, gravity −z. X layout, rotors on the
+//! diagonals at `arm` from the centre:
+//!
+//! | motor | position | spin (seen from above) | yaw reaction on the body |
+//! | --- | --- | --- | --- |
+//! | 0 | front-left  (+x, +y) | clockwise         | +z (counter-clockwise) |
+//! | 1 | front-right (+x, −y) | counter-clockwise | −z |
+//! | 2 | back-right  (−x, −y) | clockwise         | +z |
+//! | 3 | back-left   (−x, +y) | counter-clockwise | −z |
+//!
+//! Each rotor pushes kf·ω² along the body's z axis at its position (so differential thrust rolls
+//! and pitches the body through rapier), and twists the body by km·ω² about z as in the table.
+//! Hence: more thrust on the left pair (0, 3) rolls positive about +x (left side up); more on the
+//! back pair (2, 3) pitches positive about +y (nose down); more on the clockwise pair (0, 2) yaws
+//! positive about +z (counter-clockwise seen from above).
+//!
+//! A command a ∈ [−1, 1] maps to `rpm = hover_rpm·(1 + motor_range·a)` clamped to [0, max_rpm]
+//! (default range 0.1: thrust 0.81–1.21 × weight); hover_rpm = √(m·g / 4kf) ≈ 14,468 RPM and
+//! max_rpm = hover_rpm·√(thrust-to-weight) ≈ 21,703 RPM. With `motor_tau` > 0 each rotor follows
+//! its command with a first-order lag, updated every physics step; `drag` adds a linear body-frame
+//! drag force. Physics runs at `physics_hz` with forces recomputed every physics step; the policy
+//! acts at `control_hz`.
+//!
+//! ## Observation
+//! Goal-relative, so one policy serves any target: target − position (3), the rotation matrix
+//! body→world row by row (9), world linear velocity (3), body angular velocity (3), the previous
+//! action (4), then for obstacle tasks [`NUM_RAYS`] range readings (distance / `ray_range`,
+//! 1 = nothing within range) along fixed world directions ([`ray_directions`]) cast through
+//! rapier's query pipeline against everything but the drone (obstacles and ground).
+//!
+//! ## Episode
+//! Touching an obstacle ends the episode as `collided`, leaving the bounds as `out_of_bounds`,
+//! tilting beyond `max_tilt_deg` as `crashed`; the ground is a solid surface, not a failure. At
+//! the time limit the episode is truncated: `reached` (a success) when the drone has been within
+//! `success_radius` of the final target for the last `success_hold_s`, else `timeout`.
+
+pub mod bench;
+pub mod hover;
+pub mod mission;
+pub mod navigate;
+
+pub use hover::hover3d;
+pub use mission::mission3d;
+pub use navigate::navigate3d;
+
+use super::{ActionSpace, Info, Outcome, Step, World};
+use crate::config::{Obstacle, Quad3dConfig};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rapier3d::prelude::*;
+
+/// Values per observation without range readings.
+pub const BASE_OBS_DIM: usize = 22;
+/// Range-finder rays of obstacle tasks.
+pub const NUM_RAYS: usize = 10;
+/// Names of the reward terms, in [`Info::terms`] order.
+pub const REWARD_TERMS: &[&str] = &[
+    "position",
+    "altitude",
+    "smoothness",
+    "clearance",
+    "control",
+    "precision",
+];
+
+/// Unit directions of the range-finder rays, world frame: eight horizontal every 45° starting
+/// at +x, then straight up and straight down.
+pub fn ray_directions() -> [Vector; NUM_RAYS] {
+    let mut d = [Vector::ZERO; NUM_RAYS];
+    for (i, di) in d.iter_mut().take(8).enumerate() {
+        let a = i as f32 * std::f32::consts::FRAC_PI_4;
+        *di = Vector::new(a.cos(), a.sin(), 0.0);
+    }
+    d[8] = Vector::Z;
+    d[9] = -Vector::Z;
+    d
+}
+
+/// The vehicle: constants, the command-to-RPM map and the rotor state. Owns no physics; it acts
+/// on a rapier body, so other worlds (waypoints, other airframes) can reuse it.
+#[derive(Debug, Clone)]
+pub struct Quadrotor {
+    cfg: Quad3dConfig,
+    /// Current rotor speeds, RPM.
+    pub rpm: [f32; 4],
+}
+
+impl Quadrotor {
+    /// A vehicle with the constants of `cfg`, rotors at hover speed.
+    pub fn new(cfg: Quad3dConfig) -> Quadrotor {
+        let mut q = Quadrotor { cfg, rpm: [0.0; 4] };
+        q.rpm = [q.hover_rpm(); 4];
+        q
+    }
+
+    /// The constants.
+    pub fn config(&self) -> &Quad3dConfig {
+        &self.cfg
+    }
+
+    /// RPM at which the four rotors together carry the weight.
+    pub fn hover_rpm(&self) -> f32 {
+        (self.cfg.mass * self.cfg.gravity / (4.0 * self.cfg.kf)).sqrt()
+    }
+
+    /// Highest RPM: total thrust = thrust-to-weight × weight.
+    pub fn max_rpm(&self) -> f32 {
+        self.hover_rpm() * self.cfg.thrust_to_weight.sqrt()
+    }
+
+    /// The RPM a command a ∈ [−1, 1] asks for (see the module docs).
+    pub fn command_to_rpm(&self, a: f32) -> f32 {
+        let a = if a.is_finite() {
+            a.clamp(-1.0, 1.0)
+        } else {
+            0.0
+        };
+        (self.hover_rpm() * (1.0 + self.cfg.motor_range * a)).clamp(0.0, self.max_rpm())
+    }
+
+    /// Rotor positions in the body frame, in motor order.
+    pub fn rotor_positions(&self) -> [Vector; 4] {
+        let d = self.cfg.arm / std::f32::consts::SQRT_2;
+        [
+            Vector::new(d, d, 0.0),
+            Vector::new(d, -d, 0.0),
+            Vector::new(-d, -d, 0.0),
+            Vector::new(-d, d, 0.0),
+        ]
+    }
+
+    /// Sign of each rotor's yaw reaction torque about body +z.
+    pub const YAW_SIGNS: [f32; 4] = [1.0, -1.0, 1.0, -1.0];
+
+    /// A dynamic body at `position` with orientation `rotation`, at rest, and its collision box.
+    pub fn build(&self, position: Vector, rotation: Rotation) -> (RigidBody, Collider) {
+        let c = &self.cfg;
+        let body = RigidBodyBuilder::dynamic()
+            .pose(Pose::from_parts(position, rotation))
+            .additional_mass_properties(MassProperties::new(
+                Vector::ZERO,
+                c.mass,
+                Vector::new(c.inertia[0], c.inertia[1], c.inertia[2]),
+            ))
+            .can_sleep(false)
+            .build();
+        let collider = ColliderBuilder::cuboid(c.body_half[0], c.body_half[1], c.body_half[2])
+            .density(0.0)
+            .friction(0.8)
+            .restitution(0.0)
+            .build();
+        (body, collider)
+    }
+
+    /// Moves the rotors towards the commanded RPM over one physics step of `dt` seconds (at once
+    /// without motor lag), then writes thrust, yaw torque and drag onto `body`, replacing the
+    /// forces of the previous step.
+    pub fn apply(&mut self, body: &mut RigidBody, rpm_cmd: [f32; 4], dt: f32) {
+        let alpha = if self.cfg.motor_tau > 0.0 {
+            1.0 - (-dt / self.cfg.motor_tau).exp()
+        } else {
+            1.0
+        };
+        for (w, cmd) in self.rpm.iter_mut().zip(rpm_cmd) {
+            *w += alpha * (cmd - *w);
+        }
+        let rot = *body.rotation();
+        let pos = body.translation();
+        let up = rot * Vector::Z;
+        body.reset_forces(false);
+        body.reset_torques(false);
+        let mut yaw = 0.0;
+        for (i, r) in self.rotor_positions().iter().enumerate() {
+            let w2 = self.rpm[i] * self.rpm[i];
+            body.add_force_at_point(up * (self.cfg.kf * w2), pos + rot * *r, false);
+            yaw += Self::YAW_SIGNS[i] * self.cfg.km * w2;
+        }
+        body.add_torque(up * yaw, false);
+        let d = self.cfg.drag;
+        if d.iter().any(|&k| k > 0.0) {
+            let v_body = rot.inverse() * body.linvel();
+            let f_body = Vector::new(-d[0] * v_body.x, -d[1] * v_body.y, -d[2] * v_body.z);
+            body.add_force(rot * f_body, false);
+        }
+    }
+}
+
+/// The drone's kinematic state, read from rapier.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QuadState {
+    /// Centre, world frame, m.
+    pub position: Vector,
+    /// Orientation body → world.
+    pub rotation: Rotation,
+    /// Linear velocity, world frame, m/s.
+    pub velocity: Vector,
+    /// Angular velocity, world frame, rad/s.
+    pub angvel_world: Vector,
+}
+
+impl QuadState {
+    /// Angular velocity in the body frame, rad/s.
+    pub fn angvel_body(&self) -> Vector {
+        self.rotation.inverse() * self.angvel_world
+    }
+
+    /// Angle between the body's up axis and world up, rad.
+    pub fn tilt(&self) -> f32 {
+        (self.rotation * Vector::Z).z.clamp(-1.0, 1.0).acos()
+    }
+
+    /// (roll, pitch, yaw), ZYX Euler angles, rad.
+    pub fn euler(&self) -> (f32, f32, f32) {
+        let x = self.rotation * Vector::X;
+        let y = self.rotation * Vector::Y;
+        let z = self.rotation * Vector::Z;
+        // R = [x y z] columns: R20 = x.z, R21 = y.z, R22 = z.z, R10 = x.y, R00 = x.x.
+        let roll = y.z.atan2(z.z);
+        let pitch = (-x.z).clamp(-1.0, 1.0).asin();
+        let yaw = x.y.atan2(x.x);
+        (roll, pitch, yaw)
+    }
+}
+
+/// One rapier scene: ground, static obstacles and the quadrotor. Rebuilt on every reset so that
+/// the same seed gives the same trajectory bit for bit.
+pub struct QuadSim {
+    /// The rapier world.
+    pub physics: PhysicsWorld,
+    /// The vehicle model.
+    pub vehicle: Quadrotor,
+    /// The drone's body.
+    pub drone: RigidBodyHandle,
+    /// The drone's collider.
+    pub drone_collider: ColliderHandle,
+    /// The ground (top surface at z = 0).
+    pub ground: ColliderHandle,
+    /// The static obstacles, in config order.
+    pub obstacles: Vec<ColliderHandle>,
+}
+
+/// A collider for an obstacle description.
+pub fn obstacle_collider(o: &Obstacle) -> Collider {
+    let upright = Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0);
+    let c = o.centre();
+    let at = Vector::new(c[0], c[1], c[2]);
+    match *o {
+        Obstacle::Box {
+            half_extents: h, ..
+        } => ColliderBuilder::cuboid(h[0], h[1], h[2]),
+        Obstacle::Sphere { radius, .. } => ColliderBuilder::ball(radius),
+        Obstacle::Cylinder {
+            radius,
+            half_height,
+            ..
+        } => ColliderBuilder::cylinder(half_height, radius).rotation(upright),
+        Obstacle::Capsule {
+            radius,
+            half_height,
+            ..
+        } => ColliderBuilder::capsule_z(half_height, radius),
+    }
+    .translation(at)
+    .friction(0.5)
+    .build()
+}
+
+impl QuadSim {
+    /// A fresh scene with the drone at rest at `position`, orientation `rotation`.
+    pub fn new(
+        cfg: &Quad3dConfig,
+        obstacles: &[Obstacle],
+        position: Vector,
+        rotation: Rotation,
+    ) -> QuadSim {
+        let mut physics = PhysicsWorld::new();
+        physics.gravity = Vector::new(0.0, 0.0, -cfg.gravity);
+        physics.integration_parameters.dt = 1.0 / cfg.physics_hz as f32;
+        let vehicle = Quadrotor::new(cfg.clone());
+        let (body, collider) = vehicle.build(position, rotation);
+        let (drone, drone_collider) = physics.insert(body, collider);
+        let ground = physics.insert_collider(
+            ColliderBuilder::cuboid(50.0, 50.0, 0.5)
+                .translation(Vector::new(0.0, 0.0, -0.5))
+                .friction(0.8)
+                .build(),
+            None,
+        );
+        let obstacles = obstacles
+            .iter()
+            .map(|o| physics.insert_collider(obstacle_collider(o), None))
+            .collect();
+        // One collision pass so the query pipeline knows the colliders before the first step.
+        physics.detect_collisions(&(), &());
+        QuadSim {
+            physics,
+            vehicle,
+            drone,
+            drone_collider,
+            ground,
+            obstacles,
+        }
+    }
+
+    /// Physics steps per control step.
+    pub fn substeps(&self) -> u32 {
+        let c = self.vehicle.config();
+        c.physics_hz / c.control_hz
+    }
+
+    /// The drone's state.
+    pub fn state(&self) -> QuadState {
+        let b = &self.physics.bodies[self.drone];
+        QuadState {
+            position: b.translation(),
+            rotation: *b.rotation(),
+            velocity: b.linvel(),
+            angvel_world: b.angvel(),
+        }
+    }
+
+    /// Sets the drone's velocities (for tests).
+    pub fn set_velocity(&mut self, linvel: Vector, angvel_world: Vector) {
+        let b = &mut self.physics.bodies[self.drone];
+        b.set_linvel(linvel, true);
+        b.set_angvel(angvel_world, true);
+    }
+
+    /// Advances one control step holding the rotor commands `rpm_cmd`; stops early (returning
+    /// true) at the first physics step that leaves the drone touching an obstacle.
+    pub fn step_rpm(&mut self, rpm_cmd: [f32; 4]) -> bool {
+        let dt = self.physics.integration_parameters.dt;
+        for _ in 0..self.substeps() {
+            let body = &mut self.physics.bodies[self.drone];
+            self.vehicle.apply(body, rpm_cmd, dt);
+            self.physics.step();
+            if self.touching_obstacle() {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Advances one control step with motor commands in [−1, 1]; true on an obstacle contact.
+    pub fn step_commands(&mut self, action: &[f32]) -> bool {
+        let mut cmd = [0.0; 4];
+        for (c, &a) in cmd.iter_mut().zip(action) {
+            *c = self.vehicle.command_to_rpm(a);
+        }
+        self.step_rpm(cmd)
+    }
+
+    /// Whether the drone's collider has an active contact with any obstacle.
+    pub fn touching_obstacle(&self) -> bool {
+        self.obstacles.iter().any(|&o| {
+            self.physics
+                .contact_pair(self.drone_collider, o)
+                .is_some_and(|p| p.has_any_active_contact())
+        })
+    }
+
+    /// Whether the drone touches the ground.
+    pub fn touching_ground(&self) -> bool {
+        self.physics
+            .contact_pair(self.drone_collider, self.ground)
+            .is_some_and(|p| p.has_any_active_contact())
+    }
+
+    /// Distance from `origin` along unit `dir` to the first collider other than the drone, up to
+    /// `max` (returns `max` when nothing is hit).
+    pub fn cast_ray(&self, origin: Vector, dir: Vector, max: f32) -> f32 {
+        let filter = QueryFilter::default().exclude_rigid_body(self.drone);
+        self.physics
+            .cast_ray(&Ray::new(origin, dir), max, true, filter)
+            .map_or(max, |(_, toi)| toi.min(max))
+    }
+
+    /// Distance from the drone's centre to the nearest obstacle surface (0 inside one, +∞ when
+    /// there are none).
+    pub fn nearest_obstacle(&self) -> f32 {
+        self.distance_to_obstacles(self.state().position)
+    }
+
+    /// Distance from `point` to the nearest obstacle surface (+∞ without obstacles).
+    pub fn distance_to_obstacles(&self, point: Vector) -> f32 {
+        self.obstacles
+            .iter()
+            .map(|&h| {
+                let c = &self.physics.colliders[h];
+                c.shape().distance_to_point(c.position(), point, true)
+            })
+            .fold(f32::INFINITY, f32::min)
+    }
+}
+
+/// How a task draws its start and its goals.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskSpec {
+    /// The world's name.
+    pub name: &'static str,
+    /// Goals in order; the episode is judged on the last.
+    pub goals: Vec<Vector>,
+    /// Distance at which the goal moves on to the next one, m.
+    pub switch_radius: f32,
+    /// Obstacles.
+    pub obstacles: Vec<Obstacle>,
+    /// Episode length in control steps.
+    pub max_steps: u32,
+    /// Lower corner of the bounds.
+    pub bounds_min: Vector,
+    /// Upper corner of the bounds.
+    pub bounds_max: Vector,
+    /// Whether observations carry range readings.
+    pub rays: bool,
+    /// Where episodes start.
+    pub spawn: Spawn,
+}
+
+/// Start distributions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Spawn {
+    /// At rest on the ground, x and y uniform in ±`half` m; redrawn while an obstacle is within
+    /// `clear` m of the spawn or of the point 0.5 m above it. With probability `air_fraction`
+    /// (a training curriculum) the start is instead in the air at rest, z ∈ [0.25, 2] m.
+    Ground {
+        /// Half-width of the square, m.
+        half: f32,
+        /// Required clearance, m.
+        clear: f32,
+        /// Probability of an air start.
+        air_fraction: f32,
+    },
+    /// In the air at rest at `at`, each coordinate jittered uniformly by ±`jitter` m.
+    Air {
+        /// Nominal start.
+        at: Vector,
+        /// Jitter, m.
+        jitter: f32,
+    },
+}
+
+/// A quadrotor world: the vehicle in a [`QuadSim`], driven by a [`TaskSpec`].
+pub struct Quad3d {
+    cfg: Quad3dConfig,
+    task: TaskSpec,
+    sim: QuadSim,
+    goal_index: usize,
+    prev_action: [f32; 4],
+    steps: u32,
+    within: u32,
+    hold_steps: u32,
+}
+
+impl Quad3d {
+    /// A world for `task`, reset from seed 0.
+    pub fn new(cfg: Quad3dConfig, task: TaskSpec) -> Quad3d {
+        let sim = QuadSim::new(
+            &cfg,
+            &task.obstacles,
+            Vector::new(0.0, 0.0, 1.0),
+            Rotation::IDENTITY,
+        );
+        let hold_steps = (cfg.success_hold_s * cfg.control_hz as f32).round() as u32;
+        let mut w = Quad3d {
+            cfg,
+            task,
+            sim,
+            goal_index: 0,
+            prev_action: [0.0; 4],
+            steps: 0,
+            within: 0,
+            hold_steps,
+        };
+        let mut obs = vec![0.0; w.obs_dim()];
+        w.reset(0, &mut obs);
+        w
+    }
+
+    /// The task.
+    pub fn task(&self) -> &TaskSpec {
+        &self.task
+    }
+
+    /// The simulation (for tests and plots).
+    pub fn sim(&self) -> &QuadSim {
+        &self.sim
+    }
+
+    /// The simulation, mutably (for tests).
+    pub fn sim_mut(&mut self) -> &mut QuadSim {
+        &mut self.sim
+    }
+
+    /// The current goal.
+    pub fn goal(&self) -> Vector {
+        self.task.goals[self.goal_index]
+    }
+
+    /// Height of the drone's centre when it rests on the ground.
+    pub fn rest_height(&self) -> f32 {
+        self.cfg.body_half[2] + 1e-3
+    }
+
+    /// Starts an episode with the drone at rest at `position`, level (for tests and demos).
+    pub fn reset_to(&mut self, position: Vector, obs: &mut [f32]) {
+        self.sim = QuadSim::new(
+            &self.cfg,
+            &self.task.obstacles,
+            position,
+            Rotation::IDENTITY,
+        );
+        self.goal_index = 0;
+        self.prev_action = [0.0; 4];
+        self.steps = 0;
+        self.within = 0;
+        self.advance_goal();
+        self.write_obs(obs);
+    }
+
+    /// Draws a start from the task's spawn distribution.
+    pub fn draw_spawn(&self, rng: &mut ChaCha8Rng) -> Vector {
+        use rand::Rng;
+        match self.task.spawn {
+            Spawn::Air { at, jitter } => {
+                let mut j = || {
+                    if jitter > 0.0 {
+                        rng.random_range(-jitter..=jitter)
+                    } else {
+                        0.0
+                    }
+                };
+                at + Vector::new(j(), j(), j())
+            }
+            Spawn::Ground {
+                half,
+                clear,
+                air_fraction,
+            } => {
+                let air = air_fraction > 0.0 && rng.random::<f32>() < air_fraction;
+                for _ in 0..1000 {
+                    let x = if half > 0.0 {
+                        rng.random_range(-half..=half)
+                    } else {
+                        0.0
+                    };
+                    let y = if half > 0.0 {
+                        rng.random_range(-half..=half)
+                    } else {
+                        0.0
+                    };
+                    let z = if air {
+                        rng.random_range(0.25..=2.0)
+                    } else {
+                        self.rest_height()
+                    };
+                    let p = Vector::new(x, y, z);
+                    let ok = self.sim.distance_to_obstacles(p) >= clear
+                        && self
+                            .sim
+                            .distance_to_obstacles(p + Vector::new(0.0, 0.0, 0.5))
+                            >= clear;
+                    if ok {
+                        return p;
+                    }
+                }
+                Vector::new(0.0, 0.0, self.rest_height())
+            }
+        }
+    }
+
+    fn advance_goal(&mut self) {
+        let p = self.sim.state().position;
+        while self.goal_index + 1 < self.task.goals.len()
+            && (self.goal() - p).length() <= self.task.switch_radius
+        {
+            self.goal_index += 1;
+        }
+    }
+
+    fn write_obs(&self, obs: &mut [f32]) {
+        let s = self.sim.state();
+        let e = self.goal() - s.position;
+        let x = s.rotation * Vector::X;
+        let y = s.rotation * Vector::Y;
+        let z = s.rotation * Vector::Z;
+        let w = s.angvel_body();
+        let head = [
+            e.x,
+            e.y,
+            e.z,
+            x.x,
+            y.x,
+            z.x,
+            x.y,
+            y.y,
+            z.y,
+            x.z,
+            y.z,
+            z.z,
+            s.velocity.x,
+            s.velocity.y,
+            s.velocity.z,
+            w.x,
+            w.y,
+            w.z,
+        ];
+        obs[..18].copy_from_slice(&head);
+        obs[18..22].copy_from_slice(&self.prev_action);
+        if self.task.rays {
+            let range = self.cfg.ray_range;
+            for (o, d) in obs[22..22 + NUM_RAYS].iter_mut().zip(ray_directions()) {
+                *o = self.sim.cast_ray(s.position, d, range) / range;
+            }
+        }
+    }
+
+    /// The reward terms of the current state, in [`REWARD_TERMS`] order, weighted.
+    fn reward_terms(&self, terms: &mut [f32]) {
+        let r = &self.cfg.reward;
+        let s = self.sim.state();
+        let e = self.goal() - s.position;
+        let e2 = e.length_squared();
+        let (roll, pitch, _) = s.euler();
+        let lim = r.control_tilt_deg.to_radians();
+        terms[0] = r.position * (-e2).exp();
+        terms[1] = r.altitude * (-(e.z * e.z)).exp();
+        terms[2] = r.smoothness * (-s.velocity.length_squared()).exp();
+        terms[3] = r.clearance * (self.sim.nearest_obstacle() >= r.clearance_distance) as u8 as f32;
+        terms[4] = r.control * (roll.abs() <= lim && pitch.abs() <= lim) as u8 as f32;
+        terms[5] = r.precision * (-e2 / (r.precision_scale * r.precision_scale)).exp();
+    }
+}
+
+impl World for Quad3d {
+    fn obs_dim(&self) -> usize {
+        BASE_OBS_DIM + if self.task.rays { NUM_RAYS } else { 0 }
+    }
+
+    fn action_space(&self) -> ActionSpace {
+        ActionSpace::Box {
+            low: vec![-1.0; 4],
+            high: vec![1.0; 4],
+        }
+    }
+
+    fn reward_terms(&self) -> &'static [&'static str] {
+        REWARD_TERMS
+    }
+
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let p = self.draw_spawn(&mut rng);
+        self.reset_to(p, obs);
+    }
+
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
+        let mut a = [0.0f32; 4];
+        for (ai, &x) in a.iter_mut().zip(action) {
+            *ai = if x.is_finite() {
+                x.clamp(-1.0, 1.0)
+            } else {
+                0.0
+            };
+        }
+        let collided = self.sim.step_commands(&a);
+        self.prev_action = a;
+        self.steps += 1;
+        self.advance_goal();
+        let s = self.sim.state();
+        let p = s.position;
+        let out = p.cmplt(self.task.bounds_min).any() || p.cmpgt(self.task.bounds_max).any();
+        let mut outcome = if collided {
+            Some(Outcome::Collided)
+        } else if out {
+            Some(Outcome::OutOfBounds)
+        } else if s.tilt() > self.cfg.max_tilt_deg.to_radians() {
+            Some(Outcome::Crashed)
+        } else {
+            None
+        };
+        let last = *self.task.goals.last().expect("a task has a goal");
+        if self.goal_index + 1 == self.task.goals.len()
+            && (last - p).length() <= self.cfg.success_radius
+        {
+            self.within += 1;
+        } else {
+            self.within = 0;
+        }
+        let terminated = outcome.is_some();
+        let truncated = !terminated && self.steps >= self.task.max_steps;
+        let mut success = false;
+        if truncated {
+            success = self.within >= self.hold_steps;
+            outcome = Some(if success {
+                Outcome::Reached
+            } else {
+                Outcome::Timeout
+            });
+        }
+        let mut info = Info {
+            outcome,
+            success,
+            ..Info::default()
+        };
+        self.reward_terms(&mut info.terms);
+        self.write_obs(obs);
+        Step {
+            reward: info.terms.iter().sum(),
+            terminated,
+            truncated,
+            info,
+        }
+    }
+}
+
+/// A recorded flight: positions at every control step, and how it ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    /// The episode's seed.
+    pub seed: u64,
+    /// Drone positions, m, from the start.
+    pub points: Vec<[f32; 3]>,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Whether it counts as a success.
+    pub success: bool,
+}
+
+/// Flies `policy` (deterministic) in `world` from each seed and records the positions.
+pub fn record_trajectories(
+    world: &mut Quad3d,
+    policy: &mut crate::policy::ActorCritic,
+    seeds: &[u64],
+) -> candle_core::Result<Vec<Trajectory>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut raw = vec![0.0; world.obs_dim()];
+    let mut obs = Vec::new();
+    let mut out = Vec::new();
+    for &seed in seeds {
+        world.reset(seed, &mut raw);
+        let mut points = vec![world.sim.state().position.to_array()];
+        loop {
+            policy.prepare_obs(&raw, false, &mut obs);
+            let mut act = policy.act(&obs, true, &mut rng)?.actions;
+            policy.clip_actions(&mut act);
+            let step = world.step(&act, &mut raw);
+            points.push(world.sim.state().position.to_array());
+            if step.terminated || step.truncated {
+                out.push(Trajectory {
+                    seed,
+                    points,
+                    outcome: step.info.outcome.unwrap_or(Outcome::Timeout),
+                    success: step.info.success,
+                });
+                break;
+            }
+        }
+    }
+    Ok(out)
+}

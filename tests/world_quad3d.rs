@@ -1,0 +1,368 @@
+//! Physics and rules of the quadrotor worlds (SPEC 2.3): hover calibration, free fall, the
+//! documented roll / pitch / yaw directions, motor lag, obstacle collisions, range readings,
+//! reward bookkeeping, success and determinism.
+
+use flightschool::config::{Obstacle, Quad3dConfig};
+use flightschool::worlds::quad3d::{
+    hover::hover3d_task, hover3d, mission3d, navigate3d, ray_directions, Quad3d, QuadSim,
+    Quadrotor, BASE_OBS_DIM, NUM_RAYS, REWARD_TERMS,
+};
+use flightschool::worlds::{Outcome, World};
+use rapier3d::prelude::{Rotation, Vector};
+
+const HOVER: [f32; 4] = [0.0; 4];
+
+fn sim_at(cfg: &Quad3dConfig, obstacles: &[Obstacle], p: Vector) -> QuadSim {
+    QuadSim::new(cfg, obstacles, p, Rotation::IDENTITY)
+}
+
+#[test]
+fn constants_match_the_crazyflie_table() {
+    let q = Quadrotor::new(Quad3dConfig::default());
+    assert!(
+        (q.hover_rpm() - 14_468.0).abs() < 5.0,
+        "hover {}",
+        q.hover_rpm()
+    );
+    assert!((q.max_rpm() - 21_703.0).abs() < 10.0, "max {}", q.max_rpm());
+    assert_eq!(q.command_to_rpm(0.0), q.hover_rpm());
+    assert!((q.command_to_rpm(1.0) - 1.1 * q.hover_rpm()).abs() < 1e-2);
+    assert!((q.command_to_rpm(-1.0) - 0.9 * q.hover_rpm()).abs() < 1e-2);
+}
+
+#[test]
+fn hover_command_holds_altitude_within_a_centimetre_for_two_seconds() {
+    let cfg = Quad3dConfig::default();
+    let mut sim = sim_at(&cfg, &[], Vector::new(0.0, 0.0, 1.0));
+    for _ in 0..(2 * cfg.control_hz) {
+        sim.step_commands(&HOVER);
+        let s = sim.state();
+        assert!((s.position.z - 1.0).abs() < 0.01, "z = {}", s.position.z);
+        assert!(s.position.x.abs() < 1e-3 && s.position.y.abs() < 1e-3);
+        assert!(s.tilt() < 1e-3);
+    }
+}
+
+#[test]
+fn motors_off_falls_at_g() {
+    let cfg = Quad3dConfig::default();
+    let mut sim = sim_at(&cfg, &[], Vector::new(0.0, 0.0, 3.0));
+    let steps = 15; // 0.5 s
+    for _ in 0..steps {
+        sim.step_rpm([0.0; 4]);
+    }
+    let t = steps as f32 / cfg.control_hz as f32;
+    let a = -sim.state().velocity.z / t;
+    assert!(
+        (a - cfg.gravity).abs() / cfg.gravity < 0.01,
+        "fell at {a} m/s²"
+    );
+    // The same through the command map when its range reaches zero RPM.
+    let cfg = Quad3dConfig {
+        motor_range: 1.0,
+        ..Quad3dConfig::default()
+    };
+    let mut sim = sim_at(&cfg, &[], Vector::new(0.0, 0.0, 3.0));
+    for _ in 0..steps {
+        sim.step_commands(&[-1.0; 4]);
+    }
+    let a = -sim.state().velocity.z / t;
+    assert!(
+        (a - cfg.gravity).abs() / cfg.gravity < 0.01,
+        "fell at {a} m/s²"
+    );
+}
+
+/// Applies `action` for one control step from hover at (0, 0, 1) and returns (roll, pitch, yaw)
+/// and the body angular velocity.
+fn turn(action: [f32; 4]) -> ((f32, f32, f32), Vector) {
+    let cfg = Quad3dConfig::default();
+    let mut sim = sim_at(&cfg, &[], Vector::new(0.0, 0.0, 1.0));
+    sim.step_commands(&action);
+    let s = sim.state();
+    (s.euler(), s.angvel_body())
+}
+
+#[test]
+fn left_pair_rolls_positive_back_pair_pitches_positive_clockwise_pair_yaws_positive() {
+    let d = 0.2;
+    // Motors: 0 front-left, 1 front-right, 2 back-right, 3 back-left.
+    let ((roll, pitch, yaw), w) = turn([d, -d, -d, d]);
+    assert!(roll > 1e-3 && w.x > 0.0, "roll {roll}");
+    assert!(
+        pitch.abs() < 1e-4 && yaw.abs() < 1e-4,
+        "pitch {pitch} yaw {yaw}"
+    );
+    let ((roll, pitch, yaw), w) = turn([-d, -d, d, d]);
+    assert!(pitch > 1e-3 && w.y > 0.0, "pitch {pitch}");
+    assert!(
+        roll.abs() < 1e-4 && yaw.abs() < 1e-4,
+        "roll {roll} yaw {yaw}"
+    );
+    let ((roll, pitch, yaw), w) = turn([d, -d, d, -d]);
+    assert!(yaw > 1e-4 && w.z > 0.0, "yaw {yaw}");
+    assert!(
+        roll.abs() < 1e-4 && pitch.abs() < 1e-4,
+        "roll {roll} pitch {pitch}"
+    );
+    // Positive pitch tips the nose down: the drone then accelerates forward (+x).
+    let cfg = Quad3dConfig::default();
+    let mut sim = sim_at(&cfg, &[], Vector::new(0.0, 0.0, 1.0));
+    sim.step_commands(&[-d, -d, d, d]);
+    for _ in 0..5 {
+        sim.step_commands(&HOVER);
+    }
+    assert!(sim.state().velocity.x > 0.0);
+}
+
+#[test]
+fn roll_acceleration_matches_the_torque_over_inertia() {
+    let cfg = Quad3dConfig::default();
+    let q = Quadrotor::new(cfg.clone());
+    let (hi, lo) = (q.command_to_rpm(0.1), q.command_to_rpm(-0.1));
+    let lever = cfg.arm / std::f32::consts::SQRT_2;
+    let torque = 2.0 * cfg.kf * (hi * hi - lo * lo) * lever;
+    let mut sim = sim_at(&cfg, &[], Vector::new(0.0, 0.0, 1.0));
+    // One physics step only: 1/240 s.
+    let dt = 1.0 / cfg.physics_hz as f32;
+    let body = &mut sim.physics.bodies[sim.drone];
+    sim.vehicle.apply(body, [hi, lo, lo, hi], dt);
+    sim.physics.step();
+    let alpha = sim.state().angvel_body().x / dt;
+    let want = torque / cfg.inertia[0];
+    assert!(
+        (alpha - want).abs() / want < 0.02,
+        "α = {alpha}, expected {want}"
+    );
+}
+
+#[test]
+fn motor_lag_follows_a_first_order_response() {
+    let cfg = Quad3dConfig {
+        motor_tau: 0.05,
+        ..Quad3dConfig::default()
+    };
+    let mut sim = sim_at(&cfg, &[], Vector::new(0.0, 0.0, 2.0));
+    let start = sim.vehicle.rpm[0];
+    let target = sim.vehicle.command_to_rpm(1.0);
+    sim.step_commands(&[1.0; 4]); // 1/30 s
+    let frac = (sim.vehicle.rpm[0] - start) / (target - start);
+    let want = 1.0 - (-1.0f32 / 30.0 / 0.05).exp();
+    assert!((frac - want).abs() < 1e-3, "{frac} vs {want}");
+}
+
+#[test]
+fn drag_slows_a_coasting_drone() {
+    let cfg = Quad3dConfig {
+        drag: [0.01, 0.01, 0.01],
+        ..Quad3dConfig::default()
+    };
+    let mut sim = sim_at(&cfg, &[], Vector::new(0.0, 0.0, 1.0));
+    sim.set_velocity(Vector::new(1.0, 0.0, 0.0), Vector::ZERO);
+    sim.step_commands(&HOVER);
+    let v = sim.state().velocity.x;
+    // dv/dt = −(c/m)·v: after 1/30 s, v ≈ exp(−0.01/0.027/30) ≈ 0.988.
+    assert!(
+        (v - (-0.01f32 / 0.027 / 30.0).exp()).abs() < 2e-3,
+        "v = {v}"
+    );
+}
+
+#[test]
+fn a_drone_at_rest_on_the_ground_stays_there_and_is_not_a_failure() {
+    let mut w = hover3d(&Quad3dConfig::default());
+    let mut obs = vec![0.0; w.obs_dim()];
+    w.reset(7, &mut obs);
+    let z0 = w.sim().state().position.z;
+    for _ in 0..30 {
+        let s = w.step(&[-1.0; 4], &mut obs);
+        assert!(!s.terminated);
+    }
+    assert!((w.sim().state().position.z - z0).abs() < 0.005);
+    assert!(w.sim().touching_ground());
+}
+
+fn obstacle_world(obstacles: Vec<Obstacle>) -> Quad3d {
+    let cfg = Quad3dConfig::default();
+    let mut task = hover3d_task(&cfg);
+    task.obstacles = obstacles;
+    task.rays = true;
+    Quad3d::new(cfg, task)
+}
+
+#[test]
+fn flying_into_an_obstacle_ends_as_collided() {
+    let cube = Obstacle::Box {
+        centre: [0.4, 0.0, 1.0],
+        half_extents: [0.1, 0.2, 0.2],
+    };
+    for obstacle in [
+        cube,
+        Obstacle::Sphere {
+            centre: [0.4, 0.0, 1.0],
+            radius: 0.15,
+        },
+        Obstacle::Cylinder {
+            centre: [0.4, 0.0, 1.0],
+            radius: 0.1,
+            half_height: 0.5,
+        },
+        Obstacle::Capsule {
+            centre: [0.4, 0.0, 1.0],
+            radius: 0.1,
+            half_height: 0.2,
+        },
+    ] {
+        let mut w = obstacle_world(vec![obstacle.clone()]);
+        let mut obs = vec![0.0; w.obs_dim()];
+        w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
+        w.sim_mut()
+            .set_velocity(Vector::new(1.5, 0.0, 0.0), Vector::ZERO);
+        let mut end = None;
+        for _ in 0..30 {
+            let s = w.step(&HOVER, &mut obs);
+            if s.terminated {
+                end = s.info.outcome;
+                assert!(!s.info.success);
+                break;
+            }
+        }
+        assert_eq!(end, Some(Outcome::Collided), "{obstacle:?}");
+    }
+}
+
+#[test]
+fn range_readings_match_the_distance_to_a_known_box() {
+    let mut w = obstacle_world(vec![Obstacle::Box {
+        centre: [1.0, 0.0, 1.0],
+        half_extents: [0.1, 0.3, 0.3],
+    }]);
+    assert_eq!(w.obs_dim(), BASE_OBS_DIM + NUM_RAYS);
+    let mut obs = vec![0.0; w.obs_dim()];
+    w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
+    let range = w.sim().vehicle.config().ray_range;
+    let rays = &obs[BASE_OBS_DIM..];
+    let dirs = ray_directions();
+    assert_eq!(dirs[0], Vector::X);
+    assert!(
+        (rays[0] * range - 0.9).abs() < 1e-4,
+        "+x reads {}",
+        rays[0] * range
+    );
+    // 45° towards +y: hits the box's face x = 0.9 at y = 0.9 (inside its ±0.3? no: misses).
+    assert_eq!(rays[1], 1.0);
+    assert_eq!(rays[4], 1.0, "−x sees nothing");
+    assert_eq!(rays[8], 1.0, "up sees nothing");
+    assert!(
+        (rays[9] * range - 1.0).abs() < 1e-3,
+        "down reads the ground"
+    );
+    // Moved towards the box, the reading shrinks by the same amount.
+    w.reset_to(Vector::new(0.5, 0.1, 1.1), &mut obs);
+    assert!((obs[BASE_OBS_DIM] * range - 0.4).abs() < 1e-4);
+    assert!((w.sim().nearest_obstacle() - 0.4).abs() < 1e-4);
+}
+
+#[test]
+fn reward_terms_are_named_and_sum_to_the_reward() {
+    let mut w = navigate3d(&Quad3dConfig::default());
+    let mut obs = vec![0.0; w.obs_dim()];
+    w.reset(3, &mut obs);
+    assert_eq!(w.reward_terms(), REWARD_TERMS);
+    let s = w.step(&[0.1, -0.2, 0.3, 0.0], &mut obs);
+    let sum: f32 = s.info.terms.iter().sum();
+    assert!((sum - s.reward).abs() < 1e-6);
+    assert!(s.info.terms[..REWARD_TERMS.len()].iter().all(|t| *t >= 0.0));
+    // The previous action is observed.
+    assert_eq!(&obs[18..22], &[0.1, -0.2, 0.3, 0.0]);
+}
+
+#[test]
+fn holding_the_target_to_the_end_is_a_success_and_leaving_the_bounds_is_not() {
+    let cfg = Quad3dConfig::default();
+    let mut w = hover3d(&cfg);
+    let mut obs = vec![0.0; w.obs_dim()];
+    w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
+    let mut last = None;
+    for i in 1..=1000 {
+        let s = w.step(&HOVER, &mut obs);
+        assert!(!s.terminated);
+        if s.truncated {
+            assert_eq!(i, 150);
+            last = Some(s);
+            break;
+        }
+    }
+    let s = last.unwrap();
+    assert_eq!(s.info.outcome, Some(Outcome::Reached));
+    assert!(s.info.success);
+    // Full thrust: climbs out of the top of the bounds.
+    w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
+    let end = (0..150)
+        .map(|_| w.step(&[1.0; 4], &mut obs))
+        .find(|s| s.terminated || s.truncated)
+        .unwrap();
+    assert_eq!(end.info.outcome, Some(Outcome::OutOfBounds));
+    assert!(end.terminated && !end.info.success);
+}
+
+#[test]
+fn tilting_past_the_limit_ends_the_episode() {
+    let mut w = hover3d(&Quad3dConfig::default());
+    let mut obs = vec![0.0; w.obs_dim()];
+    w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
+    let end = (0..150)
+        .map(|_| w.step(&[1.0, -1.0, -1.0, 1.0], &mut obs))
+        .find(|s| s.terminated || s.truncated)
+        .unwrap();
+    assert_eq!(end.info.outcome, Some(Outcome::Crashed));
+}
+
+#[test]
+fn the_mission_switches_goal_at_the_waypoint() {
+    let cfg = Quad3dConfig::default();
+    let mut w = mission3d(&cfg);
+    let mut obs = vec![0.0; w.obs_dim()];
+    w.reset(11, &mut obs);
+    assert!(w.sim().state().position.z < 0.05, "starts on the ground");
+    assert_eq!(w.goal(), Vector::new(0.0, 0.0, 1.0));
+    w.reset_to(Vector::new(0.05, 0.0, 1.0), &mut obs);
+    assert_eq!(w.goal(), Vector::new(1.0, 1.0, 2.0));
+    assert!((obs[0] - 0.95).abs() < 1e-5 && (obs[2] - 1.0).abs() < 1e-5);
+}
+
+#[test]
+fn spawns_follow_the_task() {
+    let cfg = Quad3dConfig::default();
+    let mut obs = vec![0.0; 64];
+    let mut h = hover3d(&cfg);
+    let mut n = navigate3d(&cfg);
+    for seed in 0..50 {
+        h.reset(seed, &mut obs[..h.obs_dim()]);
+        let p = h.sim().state().position;
+        assert!(p.x.abs() <= 1.0 && p.y.abs() <= 1.0 && p.z < 0.05);
+        n.reset(seed, &mut obs[..n.obs_dim()]);
+        let p = n.sim().state().position;
+        assert!((p - Vector::new(0.0, 0.0, 1.0)).abs().max_element() <= 0.1 + 1e-6);
+    }
+}
+
+#[test]
+fn same_seed_same_trajectory() {
+    let cfg = Quad3dConfig::default();
+    let run = |seed: u64| {
+        let mut w = navigate3d(&cfg);
+        let mut obs = vec![0.0; w.obs_dim()];
+        w.reset(seed, &mut obs);
+        let mut trace = obs.clone();
+        for i in 0..40 {
+            let a = [(i as f32 * 0.1).sin() * 0.3, 0.1, -0.05, 0.02];
+            let s = w.step(&a, &mut obs);
+            trace.extend_from_slice(&obs);
+            trace.push(s.reward);
+        }
+        trace
+    };
+    assert_eq!(run(5), run(5));
+    assert_ne!(run(5), run(6));
+}
