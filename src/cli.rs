@@ -79,6 +79,13 @@ pub struct EvalArgs {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
+    /// 3D worlds: draw the first few evaluation episodes (x–y and x–z views, obstacles shown)
+    /// to this SVG file.
+    #[arg(long, value_name = "FILE.svg")]
+    pub trajectories: Option<PathBuf>,
+    /// How many episodes `--trajectories` draws.
+    #[arg(long, default_value_t = 5)]
+    pub trajectory_episodes: usize,
 }
 
 /// Arguments of `inspect`.
@@ -174,6 +181,12 @@ fn run_eval(args: EvalArgs) -> Result<()> {
         num_envs: 16,
     };
     let report = evaluate(&mut policy, &config, &opts)?;
+    if let Some(path) = &args.trajectories {
+        draw_eval_trajectories(path, &mut policy, &config, &opts, args.trajectory_episodes)?;
+        if !args.json {
+            println!("wrote {}", path.display());
+        }
+    }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -194,6 +207,37 @@ fn run_eval(args: EvalArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Flies the first `count` evaluation episodes of a 3D world again and draws them.
+fn draw_eval_trajectories(
+    path: &std::path::Path,
+    policy: &mut crate::policy::ActorCritic,
+    config: &Config,
+    opts: &EvalOptions,
+    count: usize,
+) -> Result<()> {
+    use crate::worlds::quad3d::{draw_trajectories, make_quad3d, record_trajectories};
+    let eval_config = config.for_evaluation();
+    let Some(mut world) = make_quad3d(&eval_config) else {
+        anyhow::bail!(
+            "--trajectories: only the 3D worlds draw trajectories, not {}",
+            config.env.name.as_str()
+        );
+    };
+    let seeds: Vec<u64> = (0..count.max(1) as u64)
+        .map(|k| crate::eval::eval_episode_seed(opts.seed, k))
+        .collect();
+    let flights = record_trajectories(&mut world, policy, &seeds)?;
+    let reached = flights.iter().filter(|f| f.success).count();
+    let title = format!(
+        "{}: {} evaluation episodes ({} successful)",
+        config.env.name.as_str(),
+        flights.len(),
+        reached
+    );
+    draw_trajectories(path, &title, &world, &flights)
+        .map_err(|e| anyhow::anyhow!("{}: cannot draw trajectories: {e}", path.display()))
 }
 
 fn run_inspect(args: InspectArgs) -> Result<()> {

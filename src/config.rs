@@ -728,7 +728,7 @@ impl Quad3dConfig {
         c.check(
             self.physics_hz >= self.control_hz
                 && self.control_hz > 0
-                && self.physics_hz % self.control_hz == 0,
+                && self.physics_hz.is_multiple_of(self.control_hz),
             "quad3d.physics_hz",
             || {
                 format!(

@@ -181,3 +181,131 @@ pub fn learning_curves(path: &Path, title: &str, rows: &[MetricsRow]) -> Result<
     ];
     draw_panels(path, title, &panels, 3)
 }
+
+/// One flight to draw: positions (m) and whether it succeeded.
+#[derive(Debug, Clone, Default)]
+pub struct Flight {
+    /// Legend label.
+    pub label: String,
+    /// Positions, m.
+    pub points: Vec<[f32; 3]>,
+    /// Drawn solid when true, dashed-looking (lighter) when false.
+    pub success: bool,
+}
+
+/// An outline to draw in both views: its x–y and x–z polygons, m.
+#[derive(Debug, Clone, Default)]
+pub struct Outline {
+    /// Polygon in the x–y plane.
+    pub xy: Vec<(f64, f64)>,
+    /// Polygon in the x–z plane.
+    pub xz: Vec<(f64, f64)>,
+}
+
+/// Draws flights seen from above (x–y) and from the side (x–z), with obstacle outlines (grey),
+/// start points (circles) and the target (a cross), to an SVG file.
+pub fn trajectories(
+    path: &Path,
+    title: &str,
+    flights: &[Flight],
+    obstacles: &[Outline],
+    target: [f32; 3],
+) -> Result<(), String> {
+    let root = SVGBackend::new(path, (1000, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| e.to_string())?;
+    let (left, right) = root.split_horizontally(500);
+    for (area, (a, b), name) in [
+        (&left, (0usize, 1usize), "top view (x–y)"),
+        (&right, (0, 2), "side view (x–z)"),
+    ] {
+        let mut lo = [f64::INFINITY; 2];
+        let mut hi = [f64::NEG_INFINITY; 2];
+        let mut grow = |u: f64, v: f64| {
+            lo[0] = lo[0].min(u);
+            lo[1] = lo[1].min(v);
+            hi[0] = hi[0].max(u);
+            hi[1] = hi[1].max(v);
+        };
+        for f in flights {
+            for p in &f.points {
+                grow(p[a] as f64, p[b] as f64);
+            }
+        }
+        for o in obstacles {
+            for &(u, v) in if b == 1 { &o.xy } else { &o.xz } {
+                grow(u, v);
+            }
+        }
+        grow(target[a] as f64, target[b] as f64);
+        // Equal scales on both axes: pad the shorter span.
+        let span = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(0.5) * 1.1;
+        let mid = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
+        let xr = (mid[0] - span / 2.0)..(mid[0] + span / 2.0);
+        let yr = (mid[1] - span / 2.0)..(mid[1] + span / 2.0);
+        let mut chart = ChartBuilder::on(area)
+            .caption(name, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(36)
+            .y_label_area_size(44)
+            .build_cartesian_2d(xr, yr)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("x (m)")
+            .y_desc(if b == 1 { "y (m)" } else { "z (m)" })
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for o in obstacles {
+            let poly = if b == 1 { o.xy.clone() } else { o.xz.clone() };
+            chart
+                .draw_series(std::iter::once(Polygon::new(
+                    poly,
+                    RGBColor(150, 150, 150).mix(0.6).filled(),
+                )))
+                .map_err(|e| e.to_string())?;
+        }
+        for (i, f) in flights.iter().enumerate() {
+            let colour = COLOURS[i % COLOURS.len()];
+            let style = if f.success {
+                colour.stroke_width(2)
+            } else {
+                colour.mix(0.5).stroke_width(1)
+            };
+            let pts: Vec<(f64, f64)> = f
+                .points
+                .iter()
+                .map(|p| (p[a] as f64, p[b] as f64))
+                .collect();
+            let series = chart
+                .draw_series(LineSeries::new(pts.iter().copied(), style))
+                .map_err(|e| e.to_string())?;
+            if b == 1 && !f.label.is_empty() {
+                series
+                    .label(f.label.as_str())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour));
+            }
+            if let Some(&p0) = pts.first() {
+                chart
+                    .draw_series(std::iter::once(Circle::new(p0, 4, colour.filled())))
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        let t = (target[a] as f64, target[b] as f64);
+        chart
+            .draw_series(std::iter::once(Cross::new(t, 7, BLACK.stroke_width(2))))
+            .map_err(|e| e.to_string())?;
+        if b == 1 && flights.iter().any(|f| !f.label.is_empty()) {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .position(SeriesLabelPosition::UpperLeft)
+                .draw()
+                .map_err(|e| e.to_string())?;
+        }
+    }
+    root.present().map_err(|e| e.to_string())
+}

@@ -763,3 +763,84 @@ pub fn record_trajectories(
     }
     Ok(out)
 }
+
+/// Outlines of an obstacle in the x–y (top) and x–z (side) views, for plots.
+pub fn obstacle_outline(o: &Obstacle) -> crate::plot::Outline {
+    let circle = |cx: f32, cy: f32, r: f32| -> Vec<(f64, f64)> {
+        (0..40)
+            .map(|i| {
+                let a = i as f32 / 40.0 * std::f32::consts::TAU;
+                ((cx + r * a.cos()) as f64, (cy + r * a.sin()) as f64)
+            })
+            .collect()
+    };
+    let rect = |cx: f32, cy: f32, hx: f32, hy: f32| -> Vec<(f64, f64)> {
+        [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+            .iter()
+            .map(|(sx, sy)| ((cx + sx * hx) as f64, (cy + sy * hy) as f64))
+            .collect()
+    };
+    let c = o.centre();
+    let (xy, xz) = match *o {
+        Obstacle::Box {
+            half_extents: h, ..
+        } => (rect(c[0], c[1], h[0], h[1]), rect(c[0], c[2], h[0], h[2])),
+        Obstacle::Sphere { radius, .. } => (circle(c[0], c[1], radius), circle(c[0], c[2], radius)),
+        Obstacle::Cylinder {
+            radius,
+            half_height,
+            ..
+        } => (
+            circle(c[0], c[1], radius),
+            rect(c[0], c[2], radius, half_height),
+        ),
+        Obstacle::Capsule {
+            radius,
+            half_height,
+            ..
+        } => (
+            circle(c[0], c[1], radius),
+            rect(c[0], c[2], radius, half_height + radius),
+        ),
+    };
+    crate::plot::Outline { xy, xz }
+}
+
+/// Draws `trajectories` flown in `world` to an SVG: x–y and x–z views with its obstacles and
+/// final target.
+pub fn draw_trajectories(
+    path: &std::path::Path,
+    title: &str,
+    world: &Quad3d,
+    trajectories: &[Trajectory],
+) -> Result<(), String> {
+    let flights: Vec<crate::plot::Flight> = trajectories
+        .iter()
+        .enumerate()
+        .map(|(i, t)| crate::plot::Flight {
+            label: format!("episode {i}: {}", t.outcome.as_str()),
+            points: t.points.clone(),
+            success: t.success,
+        })
+        .collect();
+    let outlines: Vec<_> = world.task.obstacles.iter().map(obstacle_outline).collect();
+    let target = world
+        .task
+        .goals
+        .last()
+        .expect("a task has a goal")
+        .to_array();
+    crate::plot::trajectories(path, title, &flights, &outlines, target)
+}
+
+/// A quadrotor world of the kind `config` names, or `None` for other worlds.
+pub fn make_quad3d(config: &crate::config::Config) -> Option<Quad3d> {
+    use crate::config::EnvName;
+    let c = &config.quad3d;
+    match config.env.name {
+        EnvName::Hover3d => Some(hover3d(c)),
+        EnvName::Navigate3d => Some(navigate3d(c)),
+        EnvName::Mission3d => Some(mission3d(c)),
+        _ => None,
+    }
+}
