@@ -21,14 +21,14 @@ pub const TABLE_FORMAT: &str = "flightschool-table/1";
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
     /// Opening, reading or writing failed.
-    #[error("{path}: {what}: {source}")]
+    #[error("{path}: {what}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// What was being done.
         what: &'static str,
         /// The OS error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Not a complete safetensors file (truncated or corrupt).
     #[error("{path}: not a complete safetensors file (truncated or corrupt: {detail})")]
@@ -97,10 +97,10 @@ pub fn write_atomic(
     metadata: HashMap<String, String>,
 ) -> Result<(), CheckpointError> {
     let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
-    let io = |what, source| CheckpointError::Io {
+    let io = |what, error| CheckpointError::Io {
         path: path.to_path_buf(),
         what,
-        source,
+        error,
     };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| io("cannot create folder", e))?;
@@ -109,7 +109,7 @@ pub fn write_atomic(
         CheckpointError::Io {
             path: tmp.clone(),
             what: "cannot write",
-            source: std::io::Error::other(e.to_string()),
+            error: std::io::Error::other(e.to_string()),
         }
     })?;
     std::fs::rename(&tmp, path).map_err(|e| io("cannot rename temporary file into place", e))
@@ -151,7 +151,7 @@ pub fn read(path: &Path, expected_format: &str) -> Result<Checkpoint, Checkpoint
     let bytes = std::fs::read(path).map_err(|e| CheckpointError::Io {
         path: path.to_path_buf(),
         what: "cannot read checkpoint",
-        source: e,
+        error: e,
     })?;
     let st = SafeTensors::deserialize(&bytes).map_err(|e| CheckpointError::Corrupt {
         path: path.to_path_buf(),

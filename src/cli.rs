@@ -28,6 +28,62 @@ pub enum Command {
     Eval(EvalArgs),
     /// Show a checkpoint's metadata and tensor shapes.
     Inspect(InspectArgs),
+    /// Print a policy's action distribution and value for observations read from a JSON file.
+    Act(ActArgs),
+    /// Measure throughput: the world alone, the policy forward, the update, training end to end.
+    Bench(BenchArgs),
+    /// Run a grid of configs × settings × seeds in parallel and summarise it.
+    Sweep(SweepArgs),
+}
+
+/// Arguments of `sweep`.
+#[derive(Debug, clap::Args)]
+pub struct SweepArgs {
+    /// The sweep file (TOML).
+    #[arg(required_unless_present = "summarise")]
+    pub file: Option<PathBuf>,
+    /// Run only slice i of n (0-based), e.g. `--shard 0/4` for a job array.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Skip runs that already finished.
+    #[arg(long)]
+    pub resume: bool,
+    /// Output directory (default from the sweep file, or checkpoints/sweep-<name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Parallel runs (default from the sweep file; 0 = one per core).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Merge finished runs of these sweep directories (shards) into one summary in --out.
+    #[arg(long, num_args = 1.., value_name = "DIR", conflicts_with_all = ["file", "shard", "resume"])]
+    pub summarise: Vec<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Arguments of `bench`.
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Config to benchmark (default: the embedded default).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Override a config value (repeatable).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Training updates to time.
+    #[arg(long, default_value_t = 20)]
+    pub updates: usize,
+}
+
+/// Arguments of `act`.
+#[derive(Debug, clap::Args)]
+pub struct ActArgs {
+    /// The checkpoint.
+    pub checkpoint: PathBuf,
+    /// JSON file holding a list of raw observations (each a list of numbers).
+    #[arg(long)]
+    pub obs: PathBuf,
 }
 
 /// Arguments of `train`.
@@ -65,8 +121,18 @@ pub struct TrainArgs {
 /// Arguments of `eval`.
 #[derive(Debug, clap::Args)]
 pub struct EvalArgs {
-    /// The checkpoint.
-    pub checkpoint: PathBuf,
+    /// The checkpoint (omit with --random).
+    #[arg(required_unless_present = "random")]
+    pub checkpoint: Option<PathBuf>,
+    /// Evaluate a uniformly random policy instead (the baseline), in the world of --config.
+    #[arg(long, conflicts_with = "checkpoint")]
+    pub random: bool,
+    /// With --random: the config whose world to use (default: the embedded default).
+    #[arg(long, requires = "random")]
+    pub config: Option<PathBuf>,
+    /// With --random: override a config value (repeatable).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE", requires = "random")]
+    pub set: Vec<String>,
     /// Episodes to run.
     #[arg(long, default_value_t = 200)]
     pub episodes: usize,
@@ -121,6 +187,13 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Train(args) => run_train(args),
         Command::Eval(args) => run_eval(args),
         Command::Inspect(args) => run_inspect(args),
+        Command::Act(args) => run_act(args),
+        Command::Sweep(args) => run_sweep(args),
+        Command::Bench(args) => {
+            let config = Config::load(args.config.as_deref(), &args.set)?;
+            crate::bench::run_and_print(&config, args.updates.max(1))?;
+            Ok(())
+        }
     }
 }
 
@@ -140,6 +213,7 @@ fn run_train(args: TrainArgs) -> Result<()> {
         resume: args.resume,
         progress: !args.quiet,
         stop: Some(stop),
+        step_counter: None,
     };
     println!(
         "training {} with {} (seed {}) for {} env steps",
@@ -173,20 +247,30 @@ fn run_train(args: TrainArgs) -> Result<()> {
 }
 
 fn run_eval(args: EvalArgs) -> Result<()> {
-    let (mut policy, config, _) = load_policy(&args.checkpoint)?;
     let opts = EvalOptions {
         episodes: args.episodes.max(1),
         seed: args.seed,
-        stochastic: args.stochastic,
+        stochastic: args.stochastic || args.random,
         num_envs: 16,
     };
-    let report = evaluate(&mut policy, &config, &opts)?;
-    if let Some(path) = &args.trajectories {
-        draw_eval_trajectories(path, &mut policy, &config, &opts, args.trajectory_episodes)?;
-        if !args.json {
-            println!("wrote {}", path.display());
+    let (config, report) = match &args.checkpoint {
+        Some(path) => {
+            let (mut policy, config, _) = load_policy(path)?;
+            let report = evaluate(&mut policy, &config, &opts)?;
+            if let Some(svg) = &args.trajectories {
+                draw_eval_trajectories(svg, &mut policy, &config, &opts, args.trajectory_episodes)?;
+                if !args.json {
+                    println!("wrote {}", svg.display());
+                }
+            }
+            (config, report)
         }
-    }
+        None => {
+            let config = Config::load(args.config.as_deref(), &args.set)?;
+            let results = crate::eval::run_random_episodes(&config, &opts)?;
+            (config, crate::eval::summarise(&results, &opts))
+        }
+    };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -194,7 +278,13 @@ fn run_eval(args: EvalArgs) -> Result<()> {
             "{} episodes of {} ({}): success {:.1}%, return {:.2} ± {:.2}, length {:.1}, crash {:.1}%, timeout {:.1}%",
             report.episodes,
             config.env.name.as_str(),
-            if args.stochastic { "stochastic" } else { "deterministic" },
+            if args.random {
+                "random policy"
+            } else if args.stochastic {
+                "stochastic"
+            } else {
+                "deterministic"
+            },
             100.0 * report.success_rate,
             report.mean_return,
             report.std_return,
@@ -274,4 +364,103 @@ fn run_inspect(args: InspectArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+fn run_act(args: ActArgs) -> Result<()> {
+    let (mut policy, _, _) = load_policy(&args.checkpoint)?;
+    let text = std::fs::read_to_string(&args.obs)
+        .map_err(|e| anyhow::anyhow!("{}: cannot read observations: {e}", args.obs.display()))?;
+    let rows: Vec<Vec<f32>> = serde_json::from_str(&text).map_err(|e| {
+        anyhow::anyhow!(
+            "{}: expected a JSON list of observations (lists of numbers): {e}",
+            args.obs.display()
+        )
+    })?;
+    if let Some((i, r)) = rows
+        .iter()
+        .enumerate()
+        .find(|(_, r)| r.len() != policy.obs_dim)
+    {
+        anyhow::bail!(
+            "{}: observation {i} has {} values, expected {}",
+            args.obs.display(),
+            r.len(),
+            policy.obs_dim
+        );
+    }
+    let raw: Vec<f32> = rows.concat();
+    let mut obs = Vec::new();
+    policy.prepare_obs(&raw, false, &mut obs);
+    let (params, values) = policy.distribution(&obs)?;
+    let key = match policy.kind {
+        crate::policy::DistKind::Bernoulli => "probs",
+        crate::policy::DistKind::Categorical => "probs",
+        crate::policy::DistKind::Gaussian => "mean_then_std",
+    };
+    let out = serde_json::json!({ "kind": policy.kind.as_str(), key: params, "value": values });
+    println!("{out}");
+    Ok(())
+}
+
+fn run_sweep(args: SweepArgs) -> Result<()> {
+    if !args.summarise.is_empty() {
+        let out = args
+            .out
+            .clone()
+            .unwrap_or_else(|| args.summarise[0].clone());
+        let summary = crate::sweep::summarise(&args.summarise, &out, &[])?;
+        print_sweep_summary(&summary, &out);
+        return Ok(());
+    }
+    let file = args
+        .file
+        .as_ref()
+        .expect("clap requires FILE without --summarise");
+    let sweep = crate::sweep::load(file)?;
+    let shard = args
+        .shard
+        .as_deref()
+        .map(crate::sweep::parse_shard)
+        .transpose()
+        .map_err(|e| anyhow::anyhow!(e))?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    let _ = ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupted: runs in flight save and stop; `--resume` continues the sweep");
+    });
+    let out = args.out.clone().unwrap_or_else(|| sweep.out.clone());
+    println!(
+        "sweep {}: {} runs{} → {}",
+        sweep.name,
+        sweep.runs.len(),
+        shard
+            .map(|(i, n)| format!(" (shard {i}/{n})"))
+            .unwrap_or_default(),
+        out.display()
+    );
+    let opts = crate::sweep::SweepOptions {
+        shard,
+        resume: args.resume,
+        progress: !args.quiet,
+        out: Some(out.clone()),
+        jobs: args.jobs,
+        stop: Some(stop),
+    };
+    let summary = crate::sweep::run(&sweep, &opts)?;
+    print_sweep_summary(&summary, &out);
+    Ok(())
+}
+
+fn print_sweep_summary(summary: &crate::sweep::Summary, out: &std::path::Path) {
+    if let Ok(md) = std::fs::read_to_string(out.join("summary.md")) {
+        println!("{md}");
+    }
+    println!(
+        "{} runs summarised; wrote {}/results.csv, summary.md, curves.svg",
+        summary.results.len(),
+        out.display()
+    );
 }

@@ -1034,7 +1034,10 @@ impl Config {
                     expected: e.inner().message().to_string(),
                 }
             })?;
-        config.validate(source)?;
+        config.validate(source).map_err(|mut e| {
+            e.source = source_for(&e.key);
+            e
+        })?;
         Ok(config)
     }
 

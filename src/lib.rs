@@ -5,6 +5,7 @@
 //! loop in [`train`] → [`metrics`], [`checkpoint`]s and [`plot`]s. [`eval`] runs held-out episodes.
 
 pub mod algos;
+pub mod bench;
 pub mod checkpoint;
 pub mod cli;
 pub mod config;
@@ -12,5 +13,6 @@ pub mod eval;
 pub mod metrics;
 pub mod plot;
 pub mod policy;
+pub mod sweep;
 pub mod train;
 pub mod worlds;

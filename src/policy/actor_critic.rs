@@ -260,6 +260,35 @@ impl ActorCritic {
         Ok(out)
     }
 
+    /// Distribution parameters for normalised observations, outside the graph: per row the
+    /// probabilities (Bernoulli: sigmoid of each logit; categorical: softmax) or, for Gaussian
+    /// policies, the means followed by the standard deviations; and V(s).
+    pub fn distribution(&self, obs: &[f32]) -> Result<(Vec<Vec<f32>>, Vec<f32>)> {
+        let batch = obs.len() / self.obs_dim;
+        let x = Tensor::from_slice(obs, (batch, self.obs_dim), &Device::Cpu)?;
+        let (head, value) = self.infer.forward(&x)?;
+        let params = match self.kind {
+            DistKind::Bernoulli => candle_nn::ops::sigmoid(&head)?,
+            DistKind::Categorical => candle_nn::ops::softmax_last_dim(&head)?,
+            DistKind::Gaussian => {
+                let std = self
+                    .infer
+                    .log_std
+                    .as_ref()
+                    .expect("a Gaussian head has a log-std")
+                    .clamp(
+                        super::distributions::LOG_STD_RANGE.0,
+                        super::distributions::LOG_STD_RANGE.1,
+                    )?
+                    .exp()?
+                    .unsqueeze(0)?
+                    .broadcast_as(head.shape())?;
+                Tensor::cat(&[&head, &std], 1)?
+            }
+        };
+        Ok((params.to_vec2()?, value.to_vec1()?))
+    }
+
     /// V(s) for normalised observations, outside the graph.
     pub fn values(&self, obs: &[f32]) -> Result<Vec<f32>> {
         let batch = obs.len() / self.obs_dim;
