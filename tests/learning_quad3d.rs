@@ -3,32 +3,9 @@
 //! random policy and the untrained policy on held-out ground starts.
 
 use flightschool::config::Config;
-use flightschool::eval::{eval_episode_seed, evaluate, EvalOptions};
+use flightschool::eval::{evaluate, run_random_episodes, summarise, EvalOptions};
 use flightschool::train::{build, train, TrainOptions};
-use flightschool::worlds::{make_world, World};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use std::path::Path;
-
-fn random_policy_return(config: &Config, episodes: u64, seed: u64) -> f64 {
-    let config = config.for_evaluation();
-    let mut world = make_world(&config);
-    let mut obs = vec![0.0; world.obs_dim()];
-    let mut rng = ChaCha8Rng::seed_from_u64(99);
-    let mut total = 0.0;
-    for k in 0..episodes {
-        world.reset(eval_episode_seed(seed, k), &mut obs);
-        loop {
-            let a: Vec<f32> = (0..4).map(|_| rng.random_range(-1.0..=1.0)).collect();
-            let s = world.step(&a, &mut obs);
-            total += s.reward as f64;
-            if s.terminated || s.truncated {
-                break;
-            }
-        }
-    }
-    total / episodes as f64
-}
 
 #[test]
 fn ppo_learns_to_take_off_in_hover3d() {
@@ -50,7 +27,7 @@ fn ppo_learns_to_take_off_in_hover3d() {
     };
     let (mut untrained, _, _) = build(&config).unwrap();
     let before = evaluate(&mut untrained, &config, &opts).unwrap();
-    let random = random_policy_return(&config, 32, opts.seed);
+    let random = summarise(&run_random_episodes(&config, &opts).unwrap(), &opts).mean_return;
     let dir = std::env::temp_dir().join(format!("flightschool-hover3d-{}", std::process::id()));
     let report = train(
         &config,
