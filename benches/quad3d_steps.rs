@@ -1,38 +1,46 @@
-//! Env steps per second of each 3D world alone (no policy): one world on one thread, and a
-//! vectorised batch on a rayon pool. Run with `cargo bench --bench quad3d_steps`
-//! (options: `-- --steps N --envs N --threads N`).
+//! `cargo bench --bench quad3d_steps`: env steps per second of each 3D world alone (uniformly
+//! random commands, autoreset included, no policy), for one world on one thread and a
+//! vectorised batch of 16 on one and on two threads. `-- --seconds S` sets the time per line.
 
-use flightschool::config::{Config, EnvName};
-use flightschool::worlds::quad3d::bench::{steps_per_second, BenchOptions};
+use flightschool::bench::world_throughput;
+use flightschool::config::Config;
+use std::path::Path;
+use std::time::Duration;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let arg = |name: &str, default: usize| {
-        args.iter()
-            .position(|a| a == name)
-            .and_then(|i| args.get(i + 1))
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(default)
-    };
-    let steps = arg("--steps", 20_000);
-    let envs = arg("--envs", 16);
-    let threads = arg("--threads", 2);
+    let seconds: f64 = args
+        .iter()
+        .position(|a| a == "--seconds")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(2.0);
+    let budget = Duration::from_secs_f64(seconds);
     println!(
-        "{:<12} {:>6} {:>8} {:>14}",
-        "world", "envs", "threads", "env steps/s"
+        "{:<12} {:>5} {:>8} {:>12}",
+        "world", "envs", "threads", "steps/s"
     );
-    for name in [EnvName::Hover3d, EnvName::Navigate3d, EnvName::Mission3d] {
-        let mut config = Config::default();
-        config.env.name = name;
-        for (n, t) in [(1, 1), (envs, 1), (envs, threads)] {
-            let opts = BenchOptions {
-                num_envs: n,
-                threads: t,
-                steps,
-                seed: 1,
-            };
-            let sps = steps_per_second(&config, &opts);
-            println!("{:<12} {:>6} {:>8} {:>14.0}", name.as_str(), n, t, sps);
+    for file in [
+        "hover3d-ppo.toml",
+        "navigate3d-ppo.toml",
+        "mission3d-ppo.toml",
+    ] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("configs")
+            .join(file);
+        let config = Config::load(Some(&path), &[]).unwrap_or_else(|e| {
+            eprintln!("error: {e}");
+            std::process::exit(1)
+        });
+        for (envs, threads) in [(1, 1), (16, 1), (16, 2)] {
+            let sps = world_throughput(&config, envs, threads, budget);
+            println!(
+                "{:<12} {:>5} {:>8} {:>12.0}",
+                config.env.name.as_str(),
+                envs,
+                threads,
+                sps
+            );
         }
     }
 }

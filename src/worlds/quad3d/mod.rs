@@ -39,7 +39,6 @@
 //! the time limit the episode is truncated: `reached` (a success) when the drone has been within
 //! `success_radius` of the final target for the last `success_hold_s`, else `timeout`.
 
-pub mod bench;
 pub mod hover;
 pub mod mission;
 pub mod navigate;
