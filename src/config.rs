@@ -467,7 +467,10 @@ impl Default for Quad3dConfig {
 /// `position` = exp(−‖e‖²), `altitude` = exp(−(z* − z)²), `smoothness` = exp(−‖v‖²),
 /// `clearance` = 1 when the nearest obstacle is ≥ `clearance_distance` away (1 without obstacles),
 /// `control` = 1 when |roll| and |pitch| are both ≤ `control_tilt_deg`, and
-/// `precision` = exp(−‖e‖²/precision_scale²) (not in the seed; weight 0 gives the seed's reward).
+/// `precision` = exp(−‖e‖²/precision_scale²) (not in the seed; weight 0 gives the seed's reward),
+/// and `stage` = the number of waypoints already passed (missions only; not in the seed), which
+/// keeps the reward from dropping when the goal moves on (without it PPO learns to hover just
+/// outside the first waypoint's switch radius).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Quad3dReward {
@@ -485,6 +488,8 @@ pub struct Quad3dReward {
     pub precision: f32,
     /// Length scale of the precision term, m.
     pub precision_scale: f32,
+    /// Weight of the stage term (per step, per waypoint passed).
+    pub stage: f32,
     /// Distance to the nearest obstacle below which `clearance` pays 0, m.
     pub clearance_distance: f32,
     /// Roll and pitch limit of the `control` term, degrees.
@@ -501,6 +506,7 @@ impl Default for Quad3dReward {
             control: 0.1,
             precision: 1.0,
             precision_scale: 0.1,
+            stage: 3.0,
             clearance_distance: 0.2,
             control_tilt_deg: 30.0,
         }
@@ -758,6 +764,7 @@ impl Quad3dConfig {
             ("clearance", r.clearance),
             ("control", r.control),
             ("precision", r.precision),
+            ("stage", r.stage),
         ] {
             c.non_negative(&format!("quad3d.reward.{k}"), v as f64);
         }

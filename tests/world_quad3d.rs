@@ -329,6 +329,14 @@ fn the_mission_switches_goal_at_the_waypoint() {
     w.reset_to(Vector::new(0.05, 0.0, 1.0), &mut obs);
     assert_eq!(w.goal(), Vector::new(1.0, 1.0, 2.0));
     assert!((obs[0] - 0.95).abs() < 1e-5 && (obs[2] - 1.0).abs() < 1e-5);
+    // The last value counts the waypoints left; the stage term pays for the one passed.
+    assert_eq!(w.obs_dim(), BASE_OBS_DIM + NUM_RAYS + 1);
+    assert_eq!(obs[w.obs_dim() - 1], 0.0);
+    let s = w.step(&HOVER, &mut obs);
+    let stage = REWARD_TERMS.iter().position(|t| *t == "stage").unwrap();
+    assert_eq!(s.info.terms[stage], cfg.reward.stage);
+    w.reset(11, &mut obs);
+    assert_eq!(obs[w.obs_dim() - 1], 1.0);
 }
 
 #[test]

@@ -31,7 +31,8 @@
 //! body→world row by row (9), world linear velocity (3), body angular velocity (3), the previous
 //! action (4), then for obstacle tasks [`NUM_RAYS`] range readings (distance / `ray_range`,
 //! 1 = nothing within range) along fixed world directions ([`ray_directions`]) cast through
-//! rapier's query pipeline against everything but the drone (obstacles and ground).
+//! rapier's query pipeline against everything but the drone (obstacles and ground), then for
+//! tasks with several waypoints the number of waypoints left after the current one.
 //!
 //! ## Episode
 //! Touching an obstacle ends the episode as `collided`, leaving the bounds as `out_of_bounds`,
@@ -65,6 +66,7 @@ pub const REWARD_TERMS: &[&str] = &[
     "clearance",
     "control",
     "precision",
+    "stage",
 ];
 
 /// Unit directions of the range-finder rays, world frame: eight horizontal every 45° starting
@@ -616,6 +618,9 @@ impl Quad3d {
                 *o = self.sim.cast_ray(s.position, d, range) / range;
             }
         }
+        if self.task.goals.len() > 1 {
+            obs[obs.len() - 1] = (self.task.goals.len() - 1 - self.goal_index) as f32;
+        }
     }
 
     /// The reward terms of the current state, in [`REWARD_TERMS`] order, weighted.
@@ -632,12 +637,15 @@ impl Quad3d {
         terms[3] = r.clearance * (self.sim.nearest_obstacle() >= r.clearance_distance) as u8 as f32;
         terms[4] = r.control * (roll.abs() <= lim && pitch.abs() <= lim) as u8 as f32;
         terms[5] = r.precision * (-e2 / (r.precision_scale * r.precision_scale)).exp();
+        terms[6] = r.stage * self.goal_index as f32;
     }
 }
 
 impl World for Quad3d {
     fn obs_dim(&self) -> usize {
-        BASE_OBS_DIM + if self.task.rays { NUM_RAYS } else { 0 }
+        BASE_OBS_DIM
+            + if self.task.rays { NUM_RAYS } else { 0 }
+            + (self.task.goals.len() > 1) as usize
     }
 
     fn action_space(&self) -> ActionSpace {
