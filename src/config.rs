@@ -45,7 +45,8 @@ pub enum EnvName {
     Hover3d,
     /// The quadrotor flies (0, 0, 1) → (1, 1, 2) m past static obstacles (SPEC 2.3).
     Navigate3d,
-    /// The quadrotor flies ground → (0, 0, 1) → (1, 1, 2) m with one goal-conditioned policy.
+    /// The quadrotor flies ground → (0, 0, 1) → (1, 1, 2) m past obstacles with one
+    /// goal-conditioned policy.
     Mission3d,
 }
 
@@ -675,6 +676,9 @@ impl Default for Navigate3dConfig {
 
 /// `[quad3d.mission]`: start on the ground, fly through `waypoints` (the goal switches when the
 /// drone is within `switch_radius`) to the last one, past `obstacles`; one goal-conditioned policy.
+/// The default is the seed's combined flight: from the origin (±0.1 m) up to (0, 0, 1) m, then
+/// on to (1, 1, 2) m. (From spawns spread over x, y ∈ [−1, 1] m PPO was measured at 0% after
+/// 3M steps, with or without the waypoint at (0, 0, 1).)
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Mission3dConfig {
@@ -700,7 +704,7 @@ pub struct Mission3dConfig {
 impl Default for Mission3dConfig {
     fn default() -> Self {
         Mission3dConfig {
-            spawn_xy: 1.0,
+            spawn_xy: 0.1,
             air_start_fraction: 0.0,
             waypoints: vec![[0.0, 0.0, 1.0], [1.0, 1.0, 2.0]],
             switch_radius: 0.2,

@@ -320,7 +320,8 @@ fn tilting_past_the_limit_ends_the_episode() {
 
 #[test]
 fn the_mission_switches_goal_at_the_waypoint() {
-    let cfg = Quad3dConfig::default();
+    let mut cfg = Quad3dConfig::default();
+    cfg.mission.waypoints = vec![[0.0, 0.0, 1.0], [1.0, 1.0, 2.0]];
     let mut w = mission3d(&cfg);
     let mut obs = vec![0.0; w.obs_dim()];
     w.reset(11, &mut obs);

@@ -1,7 +1,7 @@
-//! `mission3d`: start at rest on the ground, fly through the waypoints ((0, 0, 1) then
-//! (1, 1, 2) m by default) past the obstacles, and hold the last one. The observation is
-//! relative to the current waypoint, so one goal-conditioned policy flies the whole mission; the
-//! goal moves on when the drone comes within `switch_radius` of it.
+//! `mission3d`: start at rest on the ground (at the origin ±0.1 m by default), fly through the
+//! waypoints ((0, 0, 1) then (1, 1, 2) m by default) past the obstacles, and hold the last one. The observation is relative to
+//! the current waypoint, so one goal-conditioned policy flies the whole mission; the goal moves
+//! on when the drone comes within `switch_radius` of it.
 
 use super::{Quad3d, Spawn, TaskSpec};
 use crate::config::Quad3dConfig;
