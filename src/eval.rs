@@ -146,6 +146,7 @@ pub fn run_episodes_with(
     act: &mut ActFn<'_>,
 ) -> Result<Vec<EpisodeResult>> {
     let n = opts.num_envs.clamp(1, opts.episodes.max(1));
+    let config = &config.for_evaluation();
     let worlds = (0..n).map(|_| make_world(config)).collect();
     let mut env = VecEnv::new(worlds, opts.seed);
     let mut current: Vec<Option<(u64, f32, u32)>> = vec![None; n];

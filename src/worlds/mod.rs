@@ -3,6 +3,7 @@
 pub mod landing2d;
 pub mod planar;
 pub mod targets2d;
+pub mod quad3d;
 mod vec_env;
 
 pub use vec_env::{EpisodeRecord, VecEnv};
@@ -130,5 +131,8 @@ pub fn make_world(config: &Config) -> Box<dyn World> {
     match config.env.name {
         EnvName::Landing2d => Box::new(landing2d::Landing2d::new(config.landing2d.clone())),
         EnvName::Targets2d => Box::new(targets2d::Targets2d::new(config.targets2d.clone())),
+        EnvName::Hover3d => Box::new(quad3d::hover3d(&config.quad3d)),
+        EnvName::Navigate3d => Box::new(quad3d::navigate3d(&config.quad3d)),
+        EnvName::Mission3d => Box::new(quad3d::mission3d(&config.quad3d)),
     }
 }
