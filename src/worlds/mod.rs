@@ -2,8 +2,8 @@
 
 pub mod landing2d;
 pub mod planar;
-pub mod targets2d;
 pub mod quad3d;
+pub mod targets2d;
 mod vec_env;
 
 pub use vec_env::{EpisodeRecord, VecEnv};
