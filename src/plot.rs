@@ -113,7 +113,7 @@ fn draw_panel(area: &DrawingArea<SVGBackend, Shift>, panel: &Panel) -> Result<()
             .configure_series_labels()
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
-            .position(SeriesLabelPosition::LowerRight)
+            .position(SeriesLabelPosition::UpperLeft)
             .draw()
             .map_err(|e| e.to_string())?;
     }
@@ -154,6 +154,7 @@ pub fn learning_curves(path: &Path, title: &str, rows: &[MetricsRow]) -> Result<
         label: label.to_string(),
         points: rows
             .iter()
+            .filter(|r| r.episodes > 0)
             .filter_map(|r| f(r).map(|y| (r.env_steps as f64, y)))
             .collect(),
         band: Vec::new(),

@@ -562,6 +562,10 @@ pub fn summarise(dirs: &[PathBuf], out: &Path, axes: &[String]) -> Result<Summar
         let k = if pct { 100.0 } else { 1.0 };
         let ci = if h.is_nan() {
             "n/a".to_string()
+        } else if pct {
+            // A rate's interval is shown within [0, 100].
+            let (lo, hi) = ((m - h).max(0.0), (m + h).min(1.0));
+            format!("[{:.1}, {:.1}]", k * lo, k * hi)
         } else {
             format!("[{:.1}, {:.1}]", k * (m - h), k * (m + h))
         };
@@ -583,7 +587,7 @@ pub fn summarise(dirs: &[PathBuf], out: &Path, axes: &[String]) -> Result<Summar
     }
     md.push_str(
         "\nSuccess rates are held-out (deterministic actions, episodes never trained on); the 95% \
-         interval is mean ± t(0.975, n−1)·std/√n over seeds.\n",
+         interval is mean ± t(0.975, n−1)·std/√n over seeds (rates clipped to [0, 100]).\n",
     );
     std::fs::write(out.join("summary.md"), &md)
         .with_context(|| format!("{}: cannot write summary.md", out.display()))?;
@@ -667,18 +671,43 @@ pub fn summarise(dirs: &[PathBuf], out: &Path, axes: &[String]) -> Result<Summar
     })
 }
 
+/// Points on the common x grid of a sweep cell's curves.
+const CURVE_POINTS: usize = 200;
+
+/// Mean ± std over seeds of `f`, on a common grid of env steps (each curve read as a step
+/// function: its last logged value at or before x), up to the shortest run. Updates before the
+/// first finished episode (no statistics yet) are skipped.
 fn mean_band(label: &str, curves: &[Vec<MetricsRow>], f: impl Fn(&MetricsRow) -> f64) -> Line {
-    let len = curves.iter().map(Vec::len).min().unwrap_or(0);
     let mut line = Line {
         label: label.to_string(),
         ..Line::default()
     };
-    for i in 0..len {
-        let ys: Vec<f64> = curves.iter().map(|c| f(&c[i])).collect();
-        let x = curves[0][i].env_steps as f64;
+    let logged: Vec<Vec<&MetricsRow>> = curves
+        .iter()
+        .map(|c| c.iter().filter(|r| r.episodes > 0).collect())
+        .collect();
+    let end = logged
+        .iter()
+        .map(|c| c.last().map_or(0, |r| r.env_steps))
+        .min()
+        .unwrap_or(0);
+    let start = logged
+        .iter()
+        .map(|c| c.first().map_or(u64::MAX, |r| r.env_steps))
+        .max()
+        .unwrap_or(u64::MAX);
+    if start > end {
+        return line;
+    }
+    for k in 0..=CURVE_POINTS {
+        let x = start + (end - start) * k as u64 / CURVE_POINTS as u64;
+        let ys: Vec<f64> = logged
+            .iter()
+            .filter_map(|c| c.iter().rev().find(|r| r.env_steps <= x).map(|r| f(r)))
+            .collect();
         let (m, s, _) = mean_std_ci(&ys);
-        line.points.push((x, m));
-        line.band.push((x, m - s, m + s));
+        line.points.push((x as f64, m));
+        line.band.push((x as f64, m - s, m + s));
     }
     line
 }
@@ -690,13 +719,19 @@ pub fn read_metrics(path: &Path) -> Result<Vec<MetricsRow>> {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name);
-    let (steps, ret, succ) = (col("env_steps"), col("mean_return"), col("success_rate"));
+    let (steps, eps, ret, succ) = (
+        col("env_steps"),
+        col("episodes"),
+        col("mean_return"),
+        col("success_rate"),
+    );
     let mut rows = Vec::new();
     for line in lines {
         let f: Vec<&str> = line.split(',').collect();
         let get = |i: Option<usize>| i.and_then(|i| f.get(i)).and_then(|v| v.parse::<f64>().ok());
         rows.push(MetricsRow {
             env_steps: get(steps).unwrap_or(0.0) as u64,
+            episodes: get(eps).unwrap_or(0.0) as u64,
             mean_return: get(ret).unwrap_or(0.0) as f32,
             success_rate: get(succ).unwrap_or(0.0) as f32,
             ..MetricsRow::default()
