@@ -187,13 +187,18 @@ impl Algorithm for Ppo {
                     vec![slice_grads(policy, r, c, slices[0].0, slices[0].1)]
                 } else {
                     std::thread::scope(|scope| {
-                        let handles: Vec<_> = slices
+                        // The calling thread takes the first slice itself.
+                        let handles: Vec<_> = slices[1..]
                             .iter()
                             .map(|(ix, a)| scope.spawn(move || slice_grads(policy, r, c, ix, a)))
                             .collect();
-                        handles
-                            .into_iter()
-                            .map(|h| h.join().expect("a gradient thread panicked"))
+                        let first = slice_grads(policy, r, c, slices[0].0, slices[0].1);
+                        std::iter::once(first)
+                            .chain(
+                                handles
+                                    .into_iter()
+                                    .map(|h| h.join().expect("a gradient thread panicked")),
+                            )
                             .collect()
                     })
                 };
