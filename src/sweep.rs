@@ -87,6 +87,9 @@ pub struct Sweep {
 /// What one finished run reports (`runs/<id>/result.json`, one CSV row).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct RunResult {
+    /// Position of the run in the expanded grid (orders the summary).
+    #[serde(default)]
+    pub index: usize,
     /// Run id.
     pub id: String,
     /// Grid cell.
@@ -409,6 +412,7 @@ fn run_one(
         anyhow::bail!("interrupted");
     }
     let result = RunResult {
+        index: spec.index,
         id: spec.id.clone(),
         cell: spec.cell.clone(),
         seed: spec.seed,
@@ -508,7 +512,7 @@ pub fn summarise(dirs: &[PathBuf], out: &Path, axes: &[String]) -> Result<Summar
             }
         }
     }
-    results.sort_by(|a, b| (&a.0.cell, a.0.seed).cmp(&(&b.0.cell, b.0.seed)));
+    results.sort_by(|a, b| (a.0.index, &a.0.cell, a.0.seed).cmp(&(b.0.index, &b.0.cell, b.0.seed)));
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
 
     let mut csv = String::from(
