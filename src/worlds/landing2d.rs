@@ -106,10 +106,7 @@ impl Landing2d {
 
     /// Sets the drone's velocity and tilt (for tests).
     pub fn set_motion(&mut self, vx: f32, vy: f32, angle: f32, angvel: f32) {
-        let body = &mut self.physics.bodies[self.drone];
-        body.set_linvel(Vec2::new(vx, vy), true);
-        body.set_angvel(angvel, true);
-        body.set_rotation(Rot2::from_angle(angle), true);
+        super::planar::set_motion(&mut self.physics.bodies[self.drone], vx, vy, angle, angvel);
         self.potential = self.potential_of(&self.state());
     }
 

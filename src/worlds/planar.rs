@@ -1,6 +1,6 @@
 //! What the 2D worlds share: the kinematic state of a planar drone read from rapier2d.
 
-use rapier2d::prelude::RigidBody;
+use rapier2d::prelude::{RigidBody, Rot2, Vec2};
 
 /// A planar drone's kinematic state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,4 +38,11 @@ impl DroneState {
     pub fn speed(&self) -> f32 {
         (self.vx * self.vx + self.vy * self.vy).sqrt()
     }
+}
+
+/// Sets a planar body's velocity, tilt and angular velocity (test and demo set-ups).
+pub fn set_motion(body: &mut RigidBody, vx: f32, vy: f32, angle: f32, angvel: f32) {
+    body.set_linvel(Vec2::new(vx, vy), true);
+    body.set_angvel(angvel, true);
+    body.set_rotation(Rot2::from_angle(angle), true);
 }
