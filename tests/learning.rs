@@ -1,7 +1,7 @@
 //! Learning tests: small seeded runs of bounded length must land the drone on held-out
 //! episodes (deterministic actions) far more often than a uniformly random policy does.
 //! Measured when written (random policy 0.6% on these episodes): REINFORCE 11.5% after 200k
-//! steps, PPO 22% after 300k (with its learning rate decayed to 0 over those 300k), A2C 51% after 700k.
+//! steps, PPO 70% after 400k (its learning rate decays to 0 over those 400k), A2C 31.5% after 700k.
 
 use flightschool::config::Config;
 use flightschool::eval::{run_random_episodes, EvalOptions};
@@ -59,7 +59,7 @@ fn reinforce_lands_five_times_as_often_as_random() {
 
 #[test]
 fn ppo_clearly_beats_random() {
-    let (trained, random) = trained_and_random("landing2d-ppo.toml", 300_000);
+    let (trained, random) = trained_and_random("landing2d-ppo.toml", 400_000);
     assert!(
         trained >= (10.0 * random).max(0.10),
         "PPO landed {trained}, random {random}"
