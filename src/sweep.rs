@@ -632,8 +632,17 @@ pub fn summarise(dirs: &[PathBuf], out: &Path, axes: &[String]) -> Result<Summar
     )
     .map_err(|e| anyhow::anyhow!("{}: cannot draw curves.svg: {e}", out.display()))?;
 
-    if axes.len() == 1 {
-        let axis = &axes[0];
+    // Merged shards do not know the grid: read its axes back from the cell names.
+    let inferred: Vec<String> = match (axes.is_empty(), order.first()) {
+        (true, Some(cell)) => cell
+            .split(' ')
+            .skip(1)
+            .filter_map(|kv| kv.split_once('=').map(|(k, _)| k.to_string()))
+            .collect(),
+        _ => axes.to_vec(),
+    };
+    if inferred.len() == 1 {
+        let axis = &inferred[0];
         let points: Vec<(f64, f64, f64, f64)> = cells
             .iter()
             .filter_map(|c| {

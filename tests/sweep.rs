@@ -181,3 +181,47 @@ fn malformed_sweep_files_are_refused_with_one_line() {
         );
     }
 }
+
+#[test]
+fn merged_shards_of_a_one_axis_grid_get_the_scaling_plot() {
+    let dir = scratch("axis");
+    let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+    std::fs::copy(
+        configs.join("landing2d-ppo.toml"),
+        dir.join("landing2d-ppo.toml"),
+    )
+    .unwrap();
+    let path = dir.join("axis.toml");
+    std::fs::write(
+        &path,
+        r#"[sweep]
+name = "axis"
+configs = ["landing2d-ppo.toml"]
+seeds = [1]
+[sweep.set]
+"train.total_steps" = 512
+"train.eval_every" = 0
+"train.eval_episodes" = 2
+"ppo.n_steps" = 64
+"ppo.epochs" = 1
+[sweep.grid]
+"env.num_envs" = [2, 4]
+"#,
+    )
+    .unwrap();
+    let s = sweep::load(&path).unwrap();
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    for (i, d) in [(0, &a), (1, &b)] {
+        let o = SweepOptions {
+            shard: Some((i, 2)),
+            out: Some(d.clone()),
+            ..SweepOptions::default()
+        };
+        sweep::run(&s, &o).unwrap();
+    }
+    let merged = dir.join("merged");
+    let summary = sweep::summarise(&[a, b], &merged, &[]).unwrap();
+    assert_eq!(summary.cells.len(), 2);
+    assert_eq!(summary.cells[0].cell, "landing2d-ppo env.num_envs=2");
+    assert!(merged.join("scaling.svg").exists());
+}
