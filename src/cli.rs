@@ -392,15 +392,27 @@ fn draw_eval_trajectories(
 ) -> Result<()> {
     use crate::worlds::quad3d::{draw_trajectories, make_quad3d, record_trajectories};
     let eval_config = config.for_evaluation();
+    let seeds: Vec<u64> = (0..count.max(1) as u64)
+        .map(|k| crate::eval::eval_episode_seed(opts.seed, k))
+        .collect();
+    if config.env.name == crate::config::EnvName::Waypoints3d {
+        use crate::worlds::waypoints3d::{record_flights, Waypoints3d};
+        let mut world = Waypoints3d::new(&eval_config);
+        let flights = record_flights(&mut world, policy, &seeds)?;
+        let title = format!(
+            "waypoints3d ({}): {} evaluation episodes, rings = targets",
+            config.waypoints3d.vehicle.as_str(),
+            flights.len()
+        );
+        return crate::plot::trajectories(path, &title, &flights, &[], &[])
+            .map_err(|e| anyhow::anyhow!("{}: cannot draw trajectories: {e}", path.display()));
+    }
     let Some(mut world) = make_quad3d(&eval_config) else {
         anyhow::bail!(
             "--trajectories: only the 3D worlds draw trajectories, not {}",
             config.env.name.as_str()
         );
     };
-    let seeds: Vec<u64> = (0..count.max(1) as u64)
-        .map(|k| crate::eval::eval_episode_seed(opts.seed, k))
-        .collect();
     let flights = record_trajectories(&mut world, policy, &seeds)?;
     let reached = flights.iter().filter(|f| f.success).count();
     let title = format!(

@@ -9,6 +9,11 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::Path;
 
+mod waypoints3d;
+pub use waypoints3d::{
+    RotorResponse, TailsitterConfig, VehicleName, Waypoints3dConfig, Waypoints3dReward,
+};
+
 /// The configuration `train` uses when it gets no `--config`: PPO on `landing2d`.
 pub const EMBEDDED_DEFAULT: &str = include_str!("../configs/landing2d-ppo.toml");
 
@@ -50,6 +55,8 @@ pub enum EnvName {
     /// The quadrotor flies ground → (0, 0, 1) → (1, 1, 2) m past obstacles with one
     /// goal-conditioned policy.
     Mission3d,
+    /// Target-to-target flight with the quadrotor or the tailsitter (SPEC 2.4).
+    Waypoints3d,
 }
 
 impl EnvName {
@@ -61,6 +68,7 @@ impl EnvName {
             EnvName::Hover3d => "hover3d",
             EnvName::Navigate3d => "navigate3d",
             EnvName::Mission3d => "mission3d",
+            EnvName::Waypoints3d => "waypoints3d",
         }
     }
 }
@@ -115,6 +123,10 @@ pub struct Config {
     pub targets2d: Targets2dConfig,
     /// Tabular Monte Carlo control hyperparameters.
     pub mc: McConfig,
+    /// Arena, targets and reward of `waypoints3d`.
+    pub waypoints3d: Waypoints3dConfig,
+    /// The tailsitter airframe (`waypoints3d.vehicle = "tailsitter"`).
+    pub tailsitter: TailsitterConfig,
 }
 
 /// `[env]`: which world and how many copies step side by side.
@@ -412,6 +424,11 @@ pub struct Quad3dConfig {
     pub motor_range: f32,
     /// First-order motor time constant, s (0 = rotors reach the commanded RPM at once).
     pub motor_tau: f32,
+    /// How the rotors follow their commands (`rate_limited` clamps each control step's command
+    /// to within `rotor_rate_limit` × hover RPM of the current speed).
+    pub rotor_response: RotorResponse,
+    /// With `rate_limited`: largest change of rotor speed per control step, fraction of hover RPM.
+    pub rotor_rate_limit: f32,
     /// Linear body drag per body axis (x, y, z), N·s/m (0 = no drag).
     pub drag: [f32; 3],
     /// Half extents of the body's collision box (x, y, z), m.
@@ -448,6 +465,8 @@ impl Default for Quad3dConfig {
             control_hz: 30,
             motor_range: 0.1,
             motor_tau: 0.0,
+            rotor_response: RotorResponse::Instant,
+            rotor_rate_limit: 0.02,
             drag: [0.0; 3],
             body_half: [0.045, 0.045, 0.015],
             ray_range: 2.0,
@@ -752,6 +771,7 @@ impl Quad3dConfig {
             || format!("expected a number in (0, 1], got {}", self.motor_range),
         );
         c.non_negative("quad3d.motor_tau", self.motor_tau as f64);
+        c.positive("quad3d.rotor_rate_limit", self.rotor_rate_limit as f64);
         for v in self.drag {
             c.non_negative("quad3d.drag", v as f64);
         }
@@ -1280,6 +1300,8 @@ impl Config {
         );
 
         self.quad3d.validate(&mut c);
+        self.waypoints3d.validate(&mut c);
+        self.tailsitter.validate(&mut c);
 
         let r = &self.reinforce;
         c.unit("reinforce.gamma", r.gamma as f64);

@@ -22,6 +22,8 @@ pub struct MetricsRow {
     pub success_rate: f32,
     /// Mean length over the last episodes.
     pub mean_length: f32,
+    /// Mean targets (goals, pickups) reached per episode over the last episodes.
+    pub mean_targets: f32,
     /// Loss and optimiser statistics of this update.
     pub stats: UpdateStats,
     /// Env steps per second, whole run so far.
@@ -33,12 +35,13 @@ pub struct MetricsRow {
 }
 
 /// Column names of `metrics.csv`, in order.
-pub const COLUMNS: [&str; 16] = [
+pub const COLUMNS: [&str; 17] = [
     "env_steps",
     "episodes",
     "mean_return",
     "success_rate",
     "mean_length",
+    "mean_targets",
     "policy_loss",
     "value_loss",
     "entropy",
@@ -62,6 +65,7 @@ impl MetricsRow {
             format!("{:.4}", self.mean_return),
             format!("{:.4}", self.success_rate),
             format!("{:.2}", self.mean_length),
+            format!("{:.3}", self.mean_targets),
             format!("{:.6}", s.policy_loss),
             format!("{:.6}", s.value_loss),
             format!("{:.6}", s.entropy),
@@ -126,5 +130,11 @@ impl EpisodeWindow {
         let succ = self.recent.iter().filter(|e| e.success).count() as f32 / n;
         let len = self.recent.iter().map(|e| e.length as f32).sum::<f32>() / n;
         (ret, succ, len)
+    }
+
+    /// Mean targets reached per episode over the window; 0 when empty.
+    pub fn mean_targets(&self) -> f32 {
+        let n = self.recent.len().max(1) as f32;
+        self.recent.iter().map(|e| e.targets as f32).sum::<f32>() / n
     }
 }

@@ -175,7 +175,7 @@ pub fn learning_curves(path: &Path, title: &str, rows: &[MetricsRow]) -> Result<
         x_label: "env steps".to_string(),
         lines,
     };
-    let panels = vec![
+    let mut panels = vec![
         panel(
             "mean return (last 100 episodes)",
             vec![line("", &|r| Some(r.mean_return as f64))],
@@ -203,6 +203,15 @@ pub fn learning_curves(path: &Path, title: &str, rows: &[MetricsRow]) -> Result<
             vec![line("", &|r| Some(r.stats.value_loss as f64))],
         ),
     ];
+    if rows.iter().any(|r| r.mean_targets > 0.0) {
+        panels.insert(
+            2,
+            panel(
+                "targets per episode",
+                vec![line("", &|r| Some(r.mean_targets as f64))],
+            ),
+        );
+    }
     draw_panels(path, title, &panels, 3)
 }
 
@@ -215,6 +224,8 @@ pub struct Flight {
     pub points: Vec<[f32; 3]>,
     /// Drawn solid when true, dashed-looking (lighter) when false.
     pub success: bool,
+    /// Targets this flight flew to, drawn as rings in its colour (empty for fixed-goal worlds).
+    pub targets: Vec<[f32; 3]>,
 }
 
 /// An outline to draw in both views: its x–y and x–z polygons, m.
@@ -233,7 +244,7 @@ pub fn trajectories(
     title: &str,
     flights: &[Flight],
     obstacles: &[Outline],
-    target: [f32; 3],
+    targets: &[[f32; 3]],
 ) -> Result<(), String> {
     let root = SVGBackend::new(path, (1000, 520)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
@@ -263,7 +274,12 @@ pub fn trajectories(
                 grow(u, v);
             }
         }
-        grow(target[a] as f64, target[b] as f64);
+        for t in targets
+            .iter()
+            .chain(flights.iter().flat_map(|f| &f.targets))
+        {
+            grow(t[a] as f64, t[b] as f64);
+        }
         // Equal scales on both axes: pad the shorter span.
         let span = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(0.5) * 1.1;
         let mid = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
@@ -316,10 +332,20 @@ pub fn trajectories(
                     .draw_series(std::iter::once(Circle::new(p0, 4, colour.filled())))
                     .map_err(|e| e.to_string())?;
             }
+            chart
+                .draw_series(
+                    f.targets.iter().map(|t| {
+                        Circle::new((t[a] as f64, t[b] as f64), 6, colour.stroke_width(2))
+                    }),
+                )
+                .map_err(|e| e.to_string())?;
         }
-        let t = (target[a] as f64, target[b] as f64);
         chart
-            .draw_series(std::iter::once(Cross::new(t, 7, BLACK.stroke_width(2))))
+            .draw_series(
+                targets
+                    .iter()
+                    .map(|t| Cross::new((t[a] as f64, t[b] as f64), 7, BLACK.stroke_width(2))),
+            )
             .map_err(|e| e.to_string())?;
         if b == 1 && flights.iter().any(|f| !f.label.is_empty()) {
             draw_legend(&mut chart)?;

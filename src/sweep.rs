@@ -106,6 +106,9 @@ pub struct RunResult {
     pub best_success_rate: f64,
     /// Mean held-out return of the final policy.
     pub final_return: f64,
+    /// Mean targets per held-out episode of the final policy (0 in worlds without targets).
+    #[serde(default)]
+    pub final_targets: f64,
     /// Best rolling training return.
     pub best_train_return: f64,
     /// Env steps trained.
@@ -421,6 +424,7 @@ fn run_one(
         final_success_rate: report.final_eval.success_rate,
         best_success_rate: report.best_success_rate,
         final_return: report.final_eval.mean_return,
+        final_targets: report.final_eval.mean_targets,
         best_train_return: report
             .rows
             .iter()
@@ -479,6 +483,8 @@ pub struct CellSummary {
     pub best_success: (f64, f64, f64),
     /// Same for the final held-out return.
     pub final_return: (f64, f64, f64),
+    /// Same for the final held-out targets per episode.
+    pub final_targets: (f64, f64, f64),
     /// Same for the wall time.
     pub wall_s: (f64, f64, f64),
 }
@@ -516,11 +522,11 @@ pub fn summarise(dirs: &[PathBuf], out: &Path, axes: &[String]) -> Result<Summar
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
 
     let mut csv = String::from(
-        "id,cell,env,algo,seed,final_success_rate,best_success_rate,final_return,best_train_return,env_steps,wall_s\n",
+        "id,cell,env,algo,seed,final_success_rate,best_success_rate,final_return,final_targets,best_train_return,env_steps,wall_s\n",
     );
     for (r, _) in &results {
         csv.push_str(&format!(
-            "{},\"{}\",{},{},{},{:.4},{:.4},{:.3},{:.3},{},{:.2}\n",
+            "{},\"{}\",{},{},{},{:.4},{:.4},{:.3},{:.3},{:.3},{},{:.2}\n",
             r.id,
             r.cell,
             r.env,
@@ -529,6 +535,7 @@ pub fn summarise(dirs: &[PathBuf], out: &Path, axes: &[String]) -> Result<Summar
             r.final_success_rate,
             r.best_success_rate,
             r.final_return,
+            r.final_targets,
             r.best_train_return,
             r.env_steps,
             r.wall_s
@@ -559,6 +566,7 @@ pub fn summarise(dirs: &[PathBuf], out: &Path, axes: &[String]) -> Result<Summar
             final_success: col(&|r| r.final_success_rate),
             best_success: col(&|r| r.best_success_rate),
             final_return: col(&|r| r.final_return),
+            final_targets: col(&|r| r.final_targets),
             wall_s: col(&|r| r.wall_s),
         });
     }
@@ -575,19 +583,31 @@ pub fn summarise(dirs: &[PathBuf], out: &Path, axes: &[String]) -> Result<Summar
         };
         format!("{:.1} ± {:.1} | {ci}", k * m, k * s)
     };
+    let with_targets = results.iter().any(|(r, _)| r.final_targets > 0.0);
     let mut md = String::from(
-        "| cell | seeds | final success % (mean ± std) | 95% CI | best success % | 95% CI | final return | 95% CI | wall s |\n|---|---:|---:|---|---:|---|---:|---|---:|\n",
+        "| cell | seeds | final success % (mean ± std) | 95% CI | best success % | 95% CI | final return | 95% CI |",
     );
+    if with_targets {
+        md.push_str(" final targets / episode | 95% CI |");
+    }
+    md.push_str(" wall s |\n|---|---:|---:|---|---:|---|---:|---|");
+    if with_targets {
+        md.push_str("---:|---|");
+    }
+    md.push_str("---:|\n");
     for c in &cells {
         md.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {:.1} |\n",
+            "| {} | {} | {} | {} | {} |",
             c.cell,
             c.runs,
             fmt(c.final_success, true),
             fmt(c.best_success, true),
             fmt(c.final_return, false),
-            c.wall_s.0
         ));
+        if with_targets {
+            md.push_str(&format!(" {} |", fmt(c.final_targets, false)));
+        }
+        md.push_str(&format!(" {:.1} |\n", c.wall_s.0));
     }
     md.push_str(
         "\nSuccess rates are held-out (deterministic actions, episodes never trained on); the 95% \
@@ -602,12 +622,19 @@ pub fn summarise(dirs: &[PathBuf], out: &Path, axes: &[String]) -> Result<Summar
         x_label: "env steps".into(),
         lines: Vec::new(),
     };
-    let mut returns = Panel {
-        title: "mean return (last 100 episodes)".into(),
+    let panel = |title: &str| Panel {
+        title: title.into(),
         x_label: "env steps".into(),
         lines: Vec::new(),
     };
-    for cell in &order {
+    let mut returns = panel("cumulative reward per episode (last 100)");
+    let mut targets = panel("targets per episode (last 100)");
+    let mut lengths = panel("episode length, control steps (last 100)");
+    let mut entropy = panel("policy entropy");
+    let mut policy_loss = panel("policy loss magnitude |L_clip|");
+    let mut any_targets = false;
+    for (cell, label) in order.iter().zip(legend_labels(&order)) {
+        let label = label.as_str();
         let curves: Vec<Vec<MetricsRow>> = results
             .iter()
             .filter(|(r, _)| &r.cell == cell)
@@ -619,16 +646,34 @@ pub fn summarise(dirs: &[PathBuf], out: &Path, axes: &[String]) -> Result<Summar
         }
         success
             .lines
-            .push(mean_band(cell, &curves, |r| r.success_rate as f64));
+            .push(mean_band(label, &curves, |r| r.success_rate as f64));
         returns
             .lines
-            .push(mean_band(cell, &curves, |r| r.mean_return as f64));
+            .push(mean_band(label, &curves, |r| r.mean_return as f64));
+        any_targets |= curves.iter().flatten().any(|r| r.mean_targets > 0.0);
+        targets
+            .lines
+            .push(mean_band(label, &curves, |r| r.mean_targets as f64));
+        lengths
+            .lines
+            .push(mean_band(label, &curves, |r| r.mean_length as f64));
+        entropy
+            .lines
+            .push(mean_band(label, &curves, |r| r.stats.entropy as f64));
+        policy_loss.lines.push(mean_band(label, &curves, |r| {
+            r.stats.policy_loss.abs() as f64
+        }));
     }
+    let mut panels = vec![success, returns];
+    if any_targets {
+        panels.push(targets);
+    }
+    panels.extend([lengths, entropy, policy_loss]);
     draw_panels(
         &out.join("curves.svg"),
         "sweep learning curves (mean ± std over seeds)",
-        &[success, returns],
-        2,
+        &panels,
+        3,
     )
     .map_err(|e| anyhow::anyhow!("{}: cannot draw curves.svg: {e}", out.display()))?;
 
@@ -682,6 +727,24 @@ pub fn summarise(dirs: &[PathBuf], out: &Path, axes: &[String]) -> Result<Summar
         results: results.into_iter().map(|(r, _)| r).collect(),
         cells,
     })
+}
+
+/// Legend labels for sweep cells: the cell names, without the config name when every cell
+/// shares it and differs only in grid values (`tailsitter.rotor_response=instant`).
+fn legend_labels(cells: &[String]) -> Vec<String> {
+    let first = |c: &str| c.split(' ').next().unwrap_or("").to_string();
+    let shared = cells.first().map(|c| first(c));
+    let strip = cells.len() > 1
+        && cells
+            .iter()
+            .all(|c| Some(first(c)) == shared && c.contains(' '));
+    cells
+        .iter()
+        .map(|c| match (strip, c.split_once(' ')) {
+            (true, Some((_, rest))) => rest.to_string(),
+            _ => c.clone(),
+        })
+        .collect()
 }
 
 /// Points on the common x grid of a sweep cell's curves.
@@ -738,6 +801,12 @@ pub fn read_metrics(path: &Path) -> Result<Vec<MetricsRow>> {
         col("mean_return"),
         col("success_rate"),
     );
+    let (len, targets, entropy, policy_loss) = (
+        col("mean_length"),
+        col("mean_targets"),
+        col("entropy"),
+        col("policy_loss"),
+    );
     let mut rows = Vec::new();
     for line in lines {
         let f: Vec<&str> = line.split(',').collect();
@@ -747,8 +816,37 @@ pub fn read_metrics(path: &Path) -> Result<Vec<MetricsRow>> {
             episodes: get(eps).unwrap_or(0.0) as u64,
             mean_return: get(ret).unwrap_or(0.0) as f32,
             success_rate: get(succ).unwrap_or(0.0) as f32,
+            mean_length: get(len).unwrap_or(0.0) as f32,
+            mean_targets: get(targets).unwrap_or(0.0) as f32,
+            stats: crate::algos::UpdateStats {
+                entropy: get(entropy).unwrap_or(0.0) as f32,
+                policy_loss: get(policy_loss).unwrap_or(0.0) as f32,
+                ..Default::default()
+            },
             ..MetricsRow::default()
         });
     }
     Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::legend_labels;
+
+    #[test]
+    fn legend_drops_a_shared_config_name_only() {
+        let cells = vec![
+            "wp-ppo tailsitter.rotor_response=instant".to_string(),
+            "wp-ppo tailsitter.rotor_response=rate_limited".to_string(),
+        ];
+        assert_eq!(
+            legend_labels(&cells),
+            [
+                "tailsitter.rotor_response=instant",
+                "tailsitter.rotor_response=rate_limited"
+            ]
+        );
+        let mixed = vec!["a-ppo".to_string(), "b-ppo".to_string()];
+        assert_eq!(legend_labels(&mixed), mixed);
+    }
 }

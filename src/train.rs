@@ -50,11 +50,19 @@ pub struct TrainReport {
     pub rows: Vec<MetricsRow>,
 }
 
-/// Default run directory name.
+/// Default run directory name: `<world>[-<vehicle>]-<algo>-s<seed>` under `train.run_root`
+/// (`waypoints3d` names its vehicle, so quadrotor and tailsitter runs do not collide).
 pub fn default_run_dir(config: &Config) -> PathBuf {
+    let world = match config.env.name {
+        crate::config::EnvName::Waypoints3d => format!(
+            "{}-{}",
+            config.env.name.as_str(),
+            config.waypoints3d.vehicle.as_str()
+        ),
+        name => name.as_str().to_string(),
+    };
     Path::new(&config.train.run_root).join(format!(
-        "{}-{}-s{}",
-        config.env.name.as_str(),
+        "{world}-{}-s{}",
         config.train.algo.as_str(),
         config.train.seed
     ))
@@ -95,9 +103,12 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
     let mut env_steps = 0u64;
     if let Some(path) = &opts.resume {
         let (loaded, loaded_cfg, ckpt) = load_policy(path)?;
-        if loaded_cfg.env.name != config.env.name || loaded_cfg.policy != config.policy {
+        if loaded_cfg.env.name != config.env.name
+            || loaded_cfg.policy != config.policy
+            || loaded_cfg.waypoints3d.vehicle != config.waypoints3d.vehicle
+        {
             bail!(
-                "{}: --resume needs the same world and [policy] section as the config",
+                "{}: --resume needs the same world, vehicle and [policy] section as the config",
                 path.display()
             );
         }
@@ -151,6 +162,7 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
             mean_return,
             success_rate,
             mean_length,
+            mean_targets: window.mean_targets(),
             stats: update.stats,
             steps_per_second: ((env_steps - start_steps) as f64 / wall.max(1e-9)) as f32,
             wall_s: wall as f32,

@@ -83,6 +83,7 @@ impl Algorithm for Reinforce {
                         length: t.rewards.len() as u32,
                         outcome: step.info.outcome.unwrap_or(Outcome::Timeout),
                         success: step.info.success,
+                        targets: step.info.targets,
                     });
                 }
             }

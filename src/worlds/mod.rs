@@ -3,8 +3,11 @@
 pub mod landing2d;
 pub mod planar;
 pub mod quad3d;
+pub mod rotors;
+pub mod tailsitter;
 pub mod targets2d;
 mod vec_env;
+pub mod waypoints3d;
 
 pub use vec_env::{EpisodeRecord, VecEnv};
 
@@ -134,5 +137,6 @@ pub fn make_world(config: &Config) -> Box<dyn World> {
         EnvName::Hover3d => Box::new(quad3d::hover3d(&config.quad3d)),
         EnvName::Navigate3d => Box::new(quad3d::navigate3d(&config.quad3d)),
         EnvName::Mission3d => Box::new(quad3d::mission3d(&config.quad3d)),
+        EnvName::Waypoints3d => Box::new(waypoints3d::Waypoints3d::new(config)),
     }
 }

@@ -32,6 +32,8 @@ pub struct EpisodeRecord {
     pub outcome: Outcome,
     /// Whether it counts as a success.
     pub success: bool,
+    /// Targets (goals, pickups) reached in the episode.
+    pub targets: u32,
 }
 
 /// A batch of worlds of one kind.
@@ -159,6 +161,7 @@ impl VecEnv {
                     length: self.lengths[i],
                     outcome: step.info.outcome.unwrap_or(Outcome::Timeout),
                     success: step.info.success,
+                    targets: step.info.targets,
                 });
                 self.returns[i] = 0.0;
                 self.lengths[i] = 0;

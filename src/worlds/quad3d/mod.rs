@@ -124,6 +124,18 @@ impl Quadrotor {
         (self.hover_rpm() * (1.0 + self.cfg.motor_range * a)).clamp(0.0, self.max_rpm())
     }
 
+    /// The rotor commands the rotors can follow over the next control step: unchanged with
+    /// `instant` rotors, each within `rotor_rate_limit` × hover RPM of its current speed with
+    /// `rate_limited` ones.
+    pub fn limit_commands(&self, rpm_cmd: [f32; 4]) -> [f32; 4] {
+        let max_change = self.cfg.rotor_rate_limit * self.hover_rpm();
+        let mut out = rpm_cmd;
+        for (o, &w) in out.iter_mut().zip(&self.rpm) {
+            *o = super::rotors::next_speed(self.cfg.rotor_response, w, *o, max_change);
+        }
+        out
+    }
+
     /// Rotor positions in the body frame, in motor order.
     pub fn rotor_positions(&self) -> [Vector; 4] {
         let d = self.cfg.arm / std::f32::consts::SQRT_2;
@@ -336,6 +348,7 @@ impl QuadSim {
     /// true) at the first physics step that leaves the drone touching an obstacle.
     pub fn step_rpm(&mut self, rpm_cmd: [f32; 4]) -> bool {
         let dt = self.physics.integration_parameters.dt;
+        let rpm_cmd = self.vehicle.limit_commands(rpm_cmd);
         for _ in 0..self.substeps() {
             let body = &mut self.physics.bodies[self.drone];
             self.vehicle.apply(body, rpm_cmd, dt);
@@ -828,6 +841,7 @@ pub fn draw_trajectories(
             label: format!("episode {i}: {}", t.outcome.as_str()),
             points: t.points.clone(),
             success: t.success,
+            targets: Vec::new(),
         })
         .collect();
     let outlines: Vec<_> = world.task.obstacles.iter().map(obstacle_outline).collect();
@@ -837,7 +851,7 @@ pub fn draw_trajectories(
         .last()
         .expect("a task has a goal")
         .to_array();
-    crate::plot::trajectories(path, title, &flights, &outlines, target)
+    crate::plot::trajectories(path, title, &flights, &outlines, &[target])
 }
 
 /// A quadrotor world of the kind `config` names, or `None` for other worlds.

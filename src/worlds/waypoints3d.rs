@@ -1,0 +1,465 @@
+//! `waypoints3d` (SPEC 2.4, seed 002): fly from target to target. A target sphere is drawn at
+//! random in the arena; flying into it is a pickup, which pays a constant and draws the next
+//! target. The vehicle — the quadrotor of [`super::quad3d`] or the [`Tailsitter`] — is chosen by
+//! `waypoints3d.vehicle`; both share this world, its reward and its observation.
+//!
+//! ## Episode
+//! Start at rest in the air, level (the tailsitter nose up), at `start` ± `start_jitter`.
+//! Touching the ground ends the episode as `crashed`, leaving the bounds as `out_of_bounds`; both
+//! pay the seed's one-off penalty. At `duration_s` the episode is truncated: `reached` when it
+//! picked up at least `success_targets` targets (that is also its success flag), else `timeout`.
+//! Each episode's targets come from its own generator seeded by the reset seed, so the same seed
+//! gives the same flight.
+//!
+//! ## Observation (22 + rotors values)
+//! target − position (3), rotation matrix body→world row by row (9), world velocity (3), body
+//! angular velocity (3), the previous action (4), then each rotor's speed in command units,
+//! (rpm/hover_rpm − 1)/motor_range — with rate-limited rotors the speed lags the command, so the
+//! policy needs to see it.
+//!
+//! ## Reward (terms `distance`, `spin`, `pickup`, `crash`; see [`Waypoints3dReward`])
+//! k_d·(e^(−a_d·d²) − c_d) + k_w·(e^(−a_w·|ω|) − c_w) per step, `pickup` per target,
+//! (−c/maxStep)·(maxStep − steps flown) once on a crash.
+//!
+//! [`Waypoints3dReward`]: crate::config::Waypoints3dReward
+
+use super::quad3d::Quadrotor;
+use super::tailsitter::Tailsitter;
+use super::{ActionSpace, Info, Outcome, Step, World};
+use crate::config::{Config, VehicleName, Waypoints3dConfig};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rapier3d::prelude::*;
+
+/// Names of the reward terms, in [`Info::terms`] order.
+pub const REWARD_TERMS: &[&str] = &["distance", "spin", "pickup", "crash"];
+
+/// Observation values before the rotor speeds.
+pub const BASE_OBS_DIM: usize = 22;
+
+/// What `waypoints3d` needs of a vehicle: a body, a command step and the forces of one physics
+/// step. Actions are always four numbers in [−1, 1].
+pub trait Airframe: Send {
+    /// Number of rotors (their speeds end the observation).
+    fn rotor_count(&self) -> usize;
+    /// Physics steps per second.
+    fn physics_hz(&self) -> u32;
+    /// Control steps per second.
+    fn control_hz(&self) -> u32;
+    /// Gravity, m/s².
+    fn gravity(&self) -> f32;
+    /// Rotors back to hover speed (a new episode).
+    fn reset(&mut self);
+    /// The body at rest at `position`, in its hover attitude, and its collider.
+    fn build(&self, position: Vector) -> (RigidBody, Collider);
+    /// Takes the action for the next control step (rotor response applied here).
+    fn command(&mut self, action: &[f32; 4]);
+    /// Writes the forces of one physics step of `dt` seconds onto `body`.
+    fn apply(&mut self, body: &mut RigidBody, dt: f32);
+    /// Each rotor's speed in command units, (rpm/hover − 1)/motor_range.
+    fn rotor_speeds(&self, out: &mut [f32]);
+}
+
+/// The quadrotor as an [`Airframe`]: holds the rotor commands of the current control step.
+pub struct QuadAirframe {
+    quad: Quadrotor,
+    rpm_cmd: [f32; 4],
+}
+
+impl QuadAirframe {
+    /// The quadrotor of `cfg`.
+    pub fn new(cfg: crate::config::Quad3dConfig) -> QuadAirframe {
+        let quad = Quadrotor::new(cfg);
+        let rpm_cmd = quad.rpm;
+        QuadAirframe { quad, rpm_cmd }
+    }
+
+    /// The vehicle model.
+    pub fn quad(&self) -> &Quadrotor {
+        &self.quad
+    }
+}
+
+impl Airframe for QuadAirframe {
+    fn rotor_count(&self) -> usize {
+        4
+    }
+    fn physics_hz(&self) -> u32 {
+        self.quad.config().physics_hz
+    }
+    fn control_hz(&self) -> u32 {
+        self.quad.config().control_hz
+    }
+    fn gravity(&self) -> f32 {
+        self.quad.config().gravity
+    }
+    fn reset(&mut self) {
+        self.quad.rpm = [self.quad.hover_rpm(); 4];
+        self.rpm_cmd = self.quad.rpm;
+    }
+    fn build(&self, position: Vector) -> (RigidBody, Collider) {
+        self.quad.build(position, Rotation::IDENTITY)
+    }
+    fn command(&mut self, action: &[f32; 4]) {
+        let cmd = action.map(|a| self.quad.command_to_rpm(a));
+        self.rpm_cmd = self.quad.limit_commands(cmd);
+    }
+    fn apply(&mut self, body: &mut RigidBody, dt: f32) {
+        self.quad.apply(body, self.rpm_cmd, dt);
+    }
+    fn rotor_speeds(&self, out: &mut [f32]) {
+        let (h, r) = (self.quad.hover_rpm(), self.quad.config().motor_range);
+        for (o, w) in out.iter_mut().zip(self.quad.rpm) {
+            *o = (w / h - 1.0) / r;
+        }
+    }
+}
+
+impl Airframe for Tailsitter {
+    fn rotor_count(&self) -> usize {
+        2
+    }
+    fn physics_hz(&self) -> u32 {
+        self.config().physics_hz
+    }
+    fn control_hz(&self) -> u32 {
+        self.config().control_hz
+    }
+    fn gravity(&self) -> f32 {
+        self.config().gravity
+    }
+    fn reset(&mut self) {
+        Tailsitter::reset(self);
+    }
+    fn build(&self, position: Vector) -> (RigidBody, Collider) {
+        Tailsitter::build(self, position, Rotation::IDENTITY)
+    }
+    fn command(&mut self, action: &[f32; 4]) {
+        Tailsitter::command(self, action);
+    }
+    fn apply(&mut self, body: &mut RigidBody, _dt: f32) {
+        Tailsitter::apply(self, body);
+    }
+    fn rotor_speeds(&self, out: &mut [f32]) {
+        let (h, r) = (self.hover_rpm(), self.config().motor_range);
+        for (o, w) in out.iter_mut().zip(self.rpm) {
+            *o = (w / h - 1.0) / r;
+        }
+    }
+}
+
+/// The airframe `config` names.
+pub fn make_airframe(config: &Config) -> Box<dyn Airframe> {
+    match config.waypoints3d.vehicle {
+        VehicleName::Quadrotor => Box::new(QuadAirframe::new(config.quad3d.clone())),
+        VehicleName::Tailsitter => Box::new(Tailsitter::new(config.tailsitter.clone())),
+    }
+}
+
+/// The rapier scene of one episode: the ground (top at z = 0) and the vehicle.
+struct Scene {
+    physics: PhysicsWorld,
+    body: RigidBodyHandle,
+    collider: ColliderHandle,
+    ground: ColliderHandle,
+}
+
+impl Scene {
+    fn new(airframe: &dyn Airframe, position: Vector) -> Scene {
+        let mut physics = PhysicsWorld::new();
+        physics.gravity = Vector::new(0.0, 0.0, -airframe.gravity());
+        physics.integration_parameters.dt = 1.0 / airframe.physics_hz() as f32;
+        let (body, collider) = airframe.build(position);
+        let (body, collider) = physics.insert(body, collider);
+        let ground = physics.insert_collider(
+            ColliderBuilder::cuboid(50.0, 50.0, 0.5)
+                .translation(Vector::new(0.0, 0.0, -0.5))
+                .friction(0.8)
+                .build(),
+            None,
+        );
+        Scene {
+            physics,
+            body,
+            collider,
+            ground,
+        }
+    }
+
+    fn touching_ground(&self) -> bool {
+        self.physics
+            .contact_pair(self.collider, self.ground)
+            .is_some_and(|p| p.has_any_active_contact())
+    }
+}
+
+/// The `waypoints3d` world.
+pub struct Waypoints3d {
+    cfg: Waypoints3dConfig,
+    airframe: Box<dyn Airframe>,
+    scene: Scene,
+    rng: ChaCha8Rng,
+    target: Vector,
+    picked: u32,
+    steps: u32,
+    max_steps: u32,
+    prev_action: [f32; 4],
+}
+
+impl Waypoints3d {
+    /// A world flown by the vehicle `config` names, reset from seed 0.
+    pub fn new(config: &Config) -> Waypoints3d {
+        Waypoints3d::with_airframe(config.waypoints3d.clone(), make_airframe(config))
+    }
+
+    /// A world flown by `airframe`, reset from seed 0.
+    pub fn with_airframe(cfg: Waypoints3dConfig, airframe: Box<dyn Airframe>) -> Waypoints3d {
+        let start = Vector::from_array(cfg.start);
+        let scene = Scene::new(airframe.as_ref(), start);
+        let max_steps = (cfg.duration_s * airframe.control_hz() as f32)
+            .round()
+            .max(1.0) as u32;
+        let mut w = Waypoints3d {
+            cfg,
+            airframe,
+            scene,
+            rng: ChaCha8Rng::seed_from_u64(0),
+            target: Vector::ZERO,
+            picked: 0,
+            steps: 0,
+            max_steps,
+            prev_action: [0.0; 4],
+        };
+        let mut obs = vec![0.0; w.obs_dim()];
+        w.reset(0, &mut obs);
+        w
+    }
+
+    /// The vehicle.
+    pub fn airframe(&self) -> &dyn Airframe {
+        self.airframe.as_ref()
+    }
+
+    /// The current target, m.
+    pub fn target(&self) -> Vector {
+        self.target
+    }
+
+    /// Targets picked up so far this episode.
+    pub fn picked(&self) -> u32 {
+        self.picked
+    }
+
+    /// Episode length in control steps.
+    pub fn max_steps(&self) -> u32 {
+        self.max_steps
+    }
+
+    /// The vehicle's position, m.
+    pub fn position(&self) -> Vector {
+        self.scene.physics.bodies[self.scene.body].translation()
+    }
+
+    /// The vehicle's orientation, body → world.
+    pub fn rotation(&self) -> Rotation {
+        *self.scene.physics.bodies[self.scene.body].rotation()
+    }
+
+    /// The vehicle's body (for tests: set velocities, read state).
+    pub fn body_mut(&mut self) -> &mut RigidBody {
+        &mut self.scene.physics.bodies[self.scene.body]
+    }
+
+    /// Starts an episode at rest at `position` with target generator `seed`, and places the
+    /// target at `target` (for tests and demos).
+    pub fn reset_to(&mut self, position: Vector, target: Vector, seed: u64, obs: &mut [f32]) {
+        self.airframe.reset();
+        self.scene = Scene::new(self.airframe.as_ref(), position);
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+        self.picked = 0;
+        self.steps = 0;
+        self.prev_action = [0.0; 4];
+        self.target = target;
+        self.write_obs(obs);
+    }
+
+    /// A target uniform in the target box, at least `min_target_distance` from `from` (the
+    /// last of 100 draws when none is far enough).
+    fn draw_target(&mut self, from: Vector) -> Vector {
+        let (lo, hi) = (self.cfg.target_min, self.cfg.target_max);
+        let mut p = Vector::ZERO;
+        for _ in 0..100 {
+            let mut c = [0.0f32; 3];
+            for (i, ci) in c.iter_mut().enumerate() {
+                *ci = if hi[i] > lo[i] {
+                    self.rng.random_range(lo[i]..=hi[i])
+                } else {
+                    lo[i]
+                };
+            }
+            p = Vector::from_array(c);
+            if (p - from).length() >= self.cfg.min_target_distance {
+                break;
+            }
+        }
+        p
+    }
+
+    fn write_obs(&self, obs: &mut [f32]) {
+        let b = &self.scene.physics.bodies[self.scene.body];
+        let r = *b.rotation();
+        let e = self.target - b.translation();
+        let (x, y, z) = (r * Vector::X, r * Vector::Y, r * Vector::Z);
+        let v = b.linvel();
+        let w = r.inverse() * b.angvel();
+        let head = [
+            e.x, e.y, e.z, x.x, y.x, z.x, x.y, y.y, z.y, x.z, y.z, z.z, v.x, v.y, v.z, w.x, w.y,
+            w.z,
+        ];
+        obs[..18].copy_from_slice(&head);
+        obs[18..22].copy_from_slice(&self.prev_action);
+        self.airframe.rotor_speeds(&mut obs[BASE_OBS_DIM..]);
+    }
+}
+
+impl World for Waypoints3d {
+    fn obs_dim(&self) -> usize {
+        BASE_OBS_DIM + self.airframe.rotor_count()
+    }
+
+    fn action_space(&self) -> ActionSpace {
+        ActionSpace::Box {
+            low: vec![-1.0; 4],
+            high: vec![1.0; 4],
+        }
+    }
+
+    fn reward_terms(&self) -> &'static [&'static str] {
+        REWARD_TERMS
+    }
+
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let j = self.cfg.start_jitter;
+        let mut start = self.cfg.start;
+        if j > 0.0 {
+            for s in start.iter_mut() {
+                *s += rng.random_range(-j..=j);
+            }
+        }
+        let start = Vector::from_array(start);
+        self.reset_to(start, Vector::ZERO, rng.random(), obs);
+        self.target = self.draw_target(start);
+        self.write_obs(obs);
+    }
+
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
+        let mut a = [0.0f32; 4];
+        for (ai, &x) in a.iter_mut().zip(action) {
+            *ai = if x.is_finite() {
+                x.clamp(-1.0, 1.0)
+            } else {
+                0.0
+            };
+        }
+        self.airframe.command(&a);
+        let dt = self.scene.physics.integration_parameters.dt;
+        let substeps = (self.airframe.physics_hz() / self.airframe.control_hz()).max(1);
+        let mut grounded = false;
+        for _ in 0..substeps {
+            let body = &mut self.scene.physics.bodies[self.scene.body];
+            self.airframe.apply(body, dt);
+            self.scene.physics.step();
+            if self.scene.touching_ground() {
+                grounded = true;
+                break;
+            }
+        }
+        self.prev_action = a;
+        self.steps += 1;
+
+        let mut info = Info::default();
+        let p = self.position();
+        if (self.target - p).length() <= self.cfg.target_radius {
+            self.picked += 1;
+            info.terms[2] = self.cfg.reward.pickup;
+            self.target = self.draw_target(p);
+        }
+        let r = &self.cfg.reward;
+        let b = &self.scene.physics.bodies[self.scene.body];
+        let d2 = (self.target - p).length_squared();
+        info.terms[0] = r.distance_k * ((-r.distance_a * d2).exp() - r.distance_c);
+        info.terms[1] = r.spin_k * ((-r.spin_a * b.angvel().length()).exp() - r.spin_c);
+        let out = p.cmplt(Vector::from_array(self.cfg.bounds_min)).any()
+            || p.cmpgt(Vector::from_array(self.cfg.bounds_max)).any();
+        let terminated = grounded || out;
+        if terminated {
+            let max = self.max_steps as f32;
+            info.terms[3] = -r.crash / max * (max - self.steps.min(self.max_steps) as f32);
+        }
+        let truncated = !terminated && self.steps >= self.max_steps;
+        info.targets = self.picked;
+        if terminated || truncated {
+            info.success = self.picked >= self.cfg.success_targets;
+            info.outcome = Some(if grounded {
+                Outcome::Crashed
+            } else if out {
+                Outcome::OutOfBounds
+            } else if info.success {
+                Outcome::Reached
+            } else {
+                Outcome::Timeout
+            });
+        }
+        self.write_obs(obs);
+        Step {
+            reward: info.terms.iter().sum(),
+            terminated,
+            truncated,
+            info,
+        }
+    }
+}
+
+/// Flies `policy` (deterministic) in `world` from each seed and records every flight: positions
+/// at each control step and the targets it flew to (the one it was heading for at the end last).
+pub fn record_flights(
+    world: &mut Waypoints3d,
+    policy: &mut crate::policy::ActorCritic,
+    seeds: &[u64],
+) -> candle_core::Result<Vec<crate::plot::Flight>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut raw = vec![0.0; world.obs_dim()];
+    let mut obs = Vec::new();
+    let mut flights = Vec::new();
+    for (i, &seed) in seeds.iter().enumerate() {
+        world.reset(seed, &mut raw);
+        let mut points = vec![world.position().to_array()];
+        let mut targets = vec![world.target().to_array()];
+        loop {
+            policy.prepare_obs(&raw, false, &mut obs);
+            let mut act = policy.act(&obs, true, &mut rng)?.actions;
+            policy.clip_actions(&mut act);
+            let step = world.step(&act, &mut raw);
+            points.push(world.position().to_array());
+            if step.info.terms[2] > 0.0 {
+                targets.push(world.target().to_array());
+            }
+            if step.terminated || step.truncated {
+                let outcome = step.info.outcome.unwrap_or(Outcome::Timeout);
+                flights.push(crate::plot::Flight {
+                    label: format!(
+                        "episode {i}: {} targets, {}",
+                        world.picked(),
+                        outcome.as_str()
+                    ),
+                    points,
+                    success: step.info.success,
+                    targets,
+                });
+                break;
+            }
+        }
+    }
+    Ok(flights)
+}
