@@ -50,7 +50,7 @@ fn ppo_learns_to_pick_up_targets_with_the_quadrotor() {
     );
     assert_eq!(random.mean_targets, 0.0, "random policy picked up targets");
     assert!(
-        after.mean_targets >= 1.0,
+        after.mean_targets >= 2.0,
         "trained policy picks up {:.2} targets per episode",
         after.mean_targets
     );

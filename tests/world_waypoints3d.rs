@@ -340,6 +340,21 @@ fn same_seed_same_flight_and_observation_sizes() {
 }
 
 #[test]
+fn every_episode_starts_with_a_target_far_enough_away() {
+    let cfg = Waypoints3dConfig::default();
+    let mut w = tailsitter_world(TailsitterConfig::default());
+    let mut obs = vec![0.0; w.obs_dim()];
+    for seed in 0..200 {
+        w.reset(seed, &mut obs);
+        let d = (w.target() - w.position()).length();
+        assert!(
+            d >= cfg.min_target_distance,
+            "seed {seed}: target {d} m away"
+        );
+    }
+}
+
+#[test]
 fn bad_waypoints_values_name_their_key() {
     let e =
         Config::from_toml_str("[waypoints3d]\nvehicle = \"blimp\"\n", "w.toml", &[]).unwrap_err();
