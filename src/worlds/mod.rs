@@ -1,5 +1,6 @@
 //! Worlds: one small Gymnasium-style interface, the vectorised runner, one module per world.
 
+pub mod airframe;
 pub mod landing2d;
 pub mod planar;
 pub mod quad3d;
@@ -127,6 +128,15 @@ pub trait World: Send {
     fn reset(&mut self, seed: u64, obs: &mut [f32]);
     /// Advances one control step with `action`, writing the next observation into `obs`.
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step;
+}
+
+/// One action component as the worlds read it: clamped to [−1, 1]; missing or non-finite
+/// values (a diverged policy) count as 0.
+pub fn clamp_action(x: Option<f32>) -> f32 {
+    match x {
+        Some(v) if v.is_finite() => v.clamp(-1.0, 1.0),
+        _ => 0.0,
+    }
 }
 
 /// Builds one world of the kind the config names.

@@ -123,14 +123,7 @@ impl Tailsitter {
     /// rotor, left elevon, right elevon; each clamped to [−1, 1], non-finite read as 0), with
     /// the rotor response applied.
     pub fn command(&mut self, action: &[f32]) {
-        let a = |i: usize| {
-            let x = action.get(i).copied().unwrap_or(0.0);
-            if x.is_finite() {
-                x.clamp(-1.0, 1.0)
-            } else {
-                0.0
-            }
-        };
+        let a = |i: usize| super::clamp_action(action.get(i).copied());
         let max_change = self.cfg.rotor_rate_limit * self.hover_rpm();
         for i in 0..2 {
             let target = self.command_to_rpm(a(i));
@@ -142,21 +135,7 @@ impl Tailsitter {
     /// The rapier body at `position` with orientation `rotation`, at rest, and its collider.
     pub fn build(&self, position: Vector, rotation: Rotation) -> (RigidBody, Collider) {
         let c = &self.cfg;
-        let body = RigidBodyBuilder::dynamic()
-            .pose(Pose::from_parts(position, rotation))
-            .additional_mass_properties(MassProperties::new(
-                Vector::ZERO,
-                c.mass,
-                Vector::new(c.inertia[0], c.inertia[1], c.inertia[2]),
-            ))
-            .can_sleep(false)
-            .build();
-        let collider = ColliderBuilder::cuboid(c.body_half[0], c.body_half[1], c.body_half[2])
-            .density(0.0)
-            .friction(0.8)
-            .restitution(0.0)
-            .build();
-        (body, collider)
+        super::airframe::vehicle_body(position, rotation, c.mass, c.inertia, c.body_half)
     }
 
     /// Force and torque of rotors, elevons, wing and damping, for body-frame velocity `v` (m/s)

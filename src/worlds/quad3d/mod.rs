@@ -116,11 +116,7 @@ impl Quadrotor {
 
     /// The RPM a command a ∈ [−1, 1] asks for (see the module docs).
     pub fn command_to_rpm(&self, a: f32) -> f32 {
-        let a = if a.is_finite() {
-            a.clamp(-1.0, 1.0)
-        } else {
-            0.0
-        };
+        let a = super::clamp_action(Some(a));
         (self.hover_rpm() * (1.0 + self.cfg.motor_range * a)).clamp(0.0, self.max_rpm())
     }
 
@@ -153,21 +149,7 @@ impl Quadrotor {
     /// A dynamic body at `position` with orientation `rotation`, at rest, and its collision box.
     pub fn build(&self, position: Vector, rotation: Rotation) -> (RigidBody, Collider) {
         let c = &self.cfg;
-        let body = RigidBodyBuilder::dynamic()
-            .pose(Pose::from_parts(position, rotation))
-            .additional_mass_properties(MassProperties::new(
-                Vector::ZERO,
-                c.mass,
-                Vector::new(c.inertia[0], c.inertia[1], c.inertia[2]),
-            ))
-            .can_sleep(false)
-            .build();
-        let collider = ColliderBuilder::cuboid(c.body_half[0], c.body_half[1], c.body_half[2])
-            .density(0.0)
-            .friction(0.8)
-            .restitution(0.0)
-            .build();
-        (body, collider)
+        super::airframe::vehicle_body(position, rotation, c.mass, c.inertia, c.body_half)
     }
 
     /// Moves the rotors towards the commanded RPM over one physics step of `dt` seconds (at once
@@ -679,14 +661,7 @@ impl World for Quad3d {
     }
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
-        let mut a = [0.0f32; 4];
-        for (ai, &x) in a.iter_mut().zip(action) {
-            *ai = if x.is_finite() {
-                x.clamp(-1.0, 1.0)
-            } else {
-                0.0
-            };
-        }
+        let a: [f32; 4] = std::array::from_fn(|i| super::clamp_action(action.get(i).copied()));
         let collided = self.sim.step_commands(&a);
         self.prev_action = a;
         self.steps += 1;

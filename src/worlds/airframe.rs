@@ -1,0 +1,154 @@
+//! The vehicles as the 3D worlds fly them: the [`Airframe`] trait that `waypoints3d` drives,
+//! its quadrotor and tailsitter implementations, and the rigid body both are built on.
+
+use super::quad3d::Quadrotor;
+use super::tailsitter::Tailsitter;
+use crate::config::{Config, VehicleName};
+use rapier3d::prelude::*;
+
+/// A dynamic rigid body at `position` with orientation `rotation`, at rest, of `mass` (kg) and
+/// principal moments `inertia` (kg·m², body axes) about its centre, and its collision box of
+/// `half_extents` (m; the collider itself is massless).
+pub fn vehicle_body(
+    position: Vector,
+    rotation: Rotation,
+    mass: f32,
+    inertia: [f32; 3],
+    half_extents: [f32; 3],
+) -> (RigidBody, Collider) {
+    let body = RigidBodyBuilder::dynamic()
+        .pose(Pose::from_parts(position, rotation))
+        .additional_mass_properties(MassProperties::new(
+            Vector::ZERO,
+            mass,
+            Vector::from_array(inertia),
+        ))
+        .can_sleep(false)
+        .build();
+    let [hx, hy, hz] = half_extents;
+    let collider = ColliderBuilder::cuboid(hx, hy, hz)
+        .density(0.0)
+        .friction(0.8)
+        .restitution(0.0)
+        .build();
+    (body, collider)
+}
+
+/// What `waypoints3d` needs of a vehicle: a body, a command step and the forces of one physics
+/// step. Actions are always four numbers in [−1, 1].
+pub trait Airframe: Send {
+    /// Number of rotors (their speeds end the observation).
+    fn rotor_count(&self) -> usize;
+    /// Physics steps per second.
+    fn physics_hz(&self) -> u32;
+    /// Control steps per second.
+    fn control_hz(&self) -> u32;
+    /// Gravity, m/s².
+    fn gravity(&self) -> f32;
+    /// Rotors back to hover speed (a new episode).
+    fn reset(&mut self);
+    /// The body at rest at `position`, in its hover attitude, and its collider.
+    fn build(&self, position: Vector) -> (RigidBody, Collider);
+    /// Takes the action for the next control step (rotor response applied here).
+    fn command(&mut self, action: &[f32; 4]);
+    /// Writes the forces of one physics step of `dt` seconds onto `body`.
+    fn apply(&mut self, body: &mut RigidBody, dt: f32);
+    /// Each rotor's speed in command units, (rpm/hover − 1)/motor_range.
+    fn rotor_speeds(&self, out: &mut [f32]);
+}
+
+/// The quadrotor as an [`Airframe`]: holds the rotor commands of the current control step.
+pub struct QuadAirframe {
+    quad: Quadrotor,
+    rpm_cmd: [f32; 4],
+}
+
+impl QuadAirframe {
+    /// The quadrotor of `cfg`.
+    pub fn new(cfg: crate::config::Quad3dConfig) -> QuadAirframe {
+        let quad = Quadrotor::new(cfg);
+        let rpm_cmd = quad.rpm;
+        QuadAirframe { quad, rpm_cmd }
+    }
+
+    /// The vehicle model.
+    pub fn quad(&self) -> &Quadrotor {
+        &self.quad
+    }
+}
+
+impl Airframe for QuadAirframe {
+    fn rotor_count(&self) -> usize {
+        4
+    }
+    fn physics_hz(&self) -> u32 {
+        self.quad.config().physics_hz
+    }
+    fn control_hz(&self) -> u32 {
+        self.quad.config().control_hz
+    }
+    fn gravity(&self) -> f32 {
+        self.quad.config().gravity
+    }
+    fn reset(&mut self) {
+        self.quad.rpm = [self.quad.hover_rpm(); 4];
+        self.rpm_cmd = self.quad.rpm;
+    }
+    fn build(&self, position: Vector) -> (RigidBody, Collider) {
+        self.quad.build(position, Rotation::IDENTITY)
+    }
+    fn command(&mut self, action: &[f32; 4]) {
+        let cmd = action.map(|a| self.quad.command_to_rpm(a));
+        self.rpm_cmd = self.quad.limit_commands(cmd);
+    }
+    fn apply(&mut self, body: &mut RigidBody, dt: f32) {
+        self.quad.apply(body, self.rpm_cmd, dt);
+    }
+    fn rotor_speeds(&self, out: &mut [f32]) {
+        let (h, r) = (self.quad.hover_rpm(), self.quad.config().motor_range);
+        for (o, w) in out.iter_mut().zip(self.quad.rpm) {
+            *o = (w / h - 1.0) / r;
+        }
+    }
+}
+
+impl Airframe for Tailsitter {
+    fn rotor_count(&self) -> usize {
+        2
+    }
+    fn physics_hz(&self) -> u32 {
+        self.config().physics_hz
+    }
+    fn control_hz(&self) -> u32 {
+        self.config().control_hz
+    }
+    fn gravity(&self) -> f32 {
+        self.config().gravity
+    }
+    fn reset(&mut self) {
+        Tailsitter::reset(self);
+    }
+    fn build(&self, position: Vector) -> (RigidBody, Collider) {
+        Tailsitter::build(self, position, Rotation::IDENTITY)
+    }
+    fn command(&mut self, action: &[f32; 4]) {
+        Tailsitter::command(self, action);
+    }
+    fn apply(&mut self, body: &mut RigidBody, _dt: f32) {
+        Tailsitter::apply(self, body);
+    }
+    fn rotor_speeds(&self, out: &mut [f32]) {
+        let (h, r) = (self.hover_rpm(), self.config().motor_range);
+        for (o, w) in out.iter_mut().zip(self.rpm) {
+            *o = (w / h - 1.0) / r;
+        }
+    }
+}
+
+/// The airframe `config` names.
+pub fn make_airframe(config: &Config) -> Box<dyn Airframe> {
+    match config.waypoints3d.vehicle {
+        VehicleName::Quadrotor => Box::new(QuadAirframe::new(config.quad3d.clone())),
+        VehicleName::Tailsitter => Box::new(Tailsitter::new(config.tailsitter.clone())),
+    }
+}
