@@ -3,10 +3,10 @@
 //! Measured when written (random policy 0.6% on these episodes): REINFORCE 11.5% after 200k
 //! steps, PPO 70% after 400k (its learning rate decays to 0 over those 400k), A2C 31.5% after 700k.
 
+mod common;
+
 use flightschool::config::Config;
 use flightschool::eval::{run_random_episodes, EvalOptions};
-use flightschool::train::{train, TrainOptions};
-use std::path::Path;
 
 /// Held-out landing rate of a uniformly random policy on the episodes `train` evaluates on.
 fn random_rate(config: &Config) -> f64 {
@@ -22,26 +22,8 @@ fn random_rate(config: &Config) -> f64 {
 
 /// Trains `file` (under `configs/`) for `steps` env steps and returns (trained, random) rates.
 fn trained_and_random(file: &str, steps: u64) -> (f64, f64) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("configs")
-        .join(file);
-    let overrides = [
-        format!("train.total_steps={steps}"),
-        "train.eval_every=0".to_string(),
-        "train.eval_episodes=200".to_string(),
-    ];
-    let config = Config::load(Some(&path), &overrides).unwrap();
-    let dir =
-        std::env::temp_dir().join(format!("flightschool-learn-{}-{file}", std::process::id()));
-    let report = train(
-        &config,
-        &TrainOptions {
-            run_dir: Some(dir.clone()),
-            ..TrainOptions::default()
-        },
-    )
-    .unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
+    let config = common::shipped_config(file, steps, 200);
+    let report = common::train_in_temp(&config, &format!("learn-{file}"));
     let random = random_rate(&config);
     let trained = report.final_eval.success_rate;
     eprintln!("{file}: {steps} env steps → held-out landing {trained:.3}, random {random:.3}");

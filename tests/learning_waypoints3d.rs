@@ -2,23 +2,13 @@
 //! quadrotor and the shipped config, cut to 400k env steps, must pick up targets on held-out
 //! episodes where a uniformly random policy crashes within about a second and picks up none.
 
-use flightschool::config::Config;
+mod common;
+
 use flightschool::eval::{run_random_episodes, summarise, EvalOptions};
-use flightschool::train::{train, TrainOptions};
-use std::path::Path;
 
 #[test]
 fn ppo_learns_to_pick_up_targets_with_the_quadrotor() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/waypoints3d-quad-ppo.toml");
-    let config = Config::load(
-        Some(&path),
-        &[
-            "train.total_steps=400000".into(),
-            "train.eval_every=0".into(),
-            "train.eval_episodes=32".into(),
-        ],
-    )
-    .unwrap();
+    let config = common::shipped_config("waypoints3d-quad-ppo.toml", 400_000, 32);
     let opts = EvalOptions {
         episodes: 32,
         seed: config.train.seed.wrapping_add(1),
@@ -26,16 +16,7 @@ fn ppo_learns_to_pick_up_targets_with_the_quadrotor() {
         num_envs: 16,
     };
     let random = summarise(&run_random_episodes(&config, &opts).unwrap(), &opts);
-    let dir = std::env::temp_dir().join(format!("flightschool-waypoints-{}", std::process::id()));
-    let report = train(
-        &config,
-        &TrainOptions {
-            run_dir: Some(dir.clone()),
-            ..TrainOptions::default()
-        },
-    )
-    .unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
+    let report = common::train_in_temp(&config, "waypoints3d");
     let after = &report.final_eval;
     println!(
         "random: {:.2} targets, return {:.1}, length {:.0}; trained: {:.2} targets, return {:.1}, \
