@@ -369,3 +369,50 @@ fn every_config_file_loads() {
     }
     assert!(n >= 5, "found {n} configs");
 }
+
+#[test]
+fn waypoints_train_eval_and_trajectories_end_to_end() {
+    let dir = scratch("waypoints");
+    let config =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/waypoints3d-tailsitter-ppo.toml");
+    let out = bin()
+        .args(["train", "--quiet", "--total-steps", "4096", "--config"])
+        .arg(&config)
+        .arg("--run-dir")
+        .arg(&dir)
+        .args(["--set", "train.eval_episodes=2"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().contains("mean_targets"));
+    let svg = dir.join("flights.svg");
+    let out = bin()
+        .arg("eval")
+        .arg(dir.join("final.safetensors"))
+        .args([
+            "--episodes",
+            "2",
+            "--json",
+            "--trajectory-episodes",
+            "1",
+            "--trajectories",
+        ])
+        .arg(&svg)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v.get("mean_targets").is_some(), "{v}");
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("tailsitter") && text.contains("episode 0"));
+    std::fs::remove_dir_all(dir).ok();
+}
