@@ -46,8 +46,11 @@
 //!
 //! Defaults: a 0.4 kg foam wing, 0.5 m span × 0.15 m chord (S = 0.075 m²), rotors 0.12 m
 //! out, thrust-to-weight 2, commands spanning 0.64–1.44 × hover thrust. At the default plate
-//! coefficient level flight needs about 13 m/s at α = 15°, so in a 3 m arena it mostly flies
-//! tilted like a helicopter, using the wing as a brake; the model still lets it tip over.
+//! coefficient level flight needs about 13 m/s at α = 15°, far more than a 3 m arena needs: the
+//! trained policies hover nearly upright (median tilt 1.3°, at most 13°) at about 0.5 m/s, turn
+//! about the nose to face the target with the belly and slide towards it on the elevons' side
+//! force in the wash (up to 0.3 × weight with both fully deflected). The model still lets it tip
+//! over into wing-borne flight; a larger arena or a speed target would exercise that.
 
 use crate::config::TailsitterConfig;
 use crate::worlds::rotors::next_speed;
