@@ -225,3 +225,40 @@ seeds = [1]
     assert_eq!(summary.cells[0].cell, "landing2d-ppo env.num_envs=2");
     assert!(merged.join("scaling.svg").exists());
 }
+
+#[test]
+fn every_shipped_sweep_file_expands() {
+    use flightschool::config::RotorResponse;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        if !(name.starts_with("sweep") && name.ends_with(".toml")) {
+            continue;
+        }
+        let s = sweep::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        assert!(!s.runs.is_empty(), "{name}: no runs");
+        n += 1;
+        if name.starts_with("sweep-waypoints3d") {
+            // Both rotor models, each over the same seeds, on the right vehicle's section.
+            let response = |r: &sweep::RunSpec| {
+                if name.contains("tailsitter") {
+                    r.config.tailsitter.rotor_response
+                } else {
+                    r.config.quad3d.rotor_response
+                }
+            };
+            for want in [RotorResponse::Instant, RotorResponse::RateLimited] {
+                let seeds: Vec<u64> = s
+                    .runs
+                    .iter()
+                    .filter(|r| response(r) == want)
+                    .map(|r| r.seed)
+                    .collect();
+                assert_eq!(seeds, [1, 2, 3, 4, 5], "{name}: {want:?}");
+            }
+        }
+    }
+    assert!(n >= 4, "found {n} sweep files");
+}
