@@ -1220,6 +1220,19 @@ impl Config {
         c
     }
 
+    /// The world as runs are named after it: the world's name, and for `waypoints3d` its vehicle
+    /// too (`waypoints3d-tailsitter`), so that runs of different vehicles never share a name.
+    pub fn world_label(&self) -> String {
+        match self.env.name {
+            EnvName::Waypoints3d => format!(
+                "{}-{}",
+                self.env.name.as_str(),
+                self.waypoints3d.vehicle.as_str()
+            ),
+            name => name.as_str().to_string(),
+        }
+    }
+
     /// The resolved config as TOML (what the run directory and checkpoints record).
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a typed config always serialises")

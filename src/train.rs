@@ -50,19 +50,11 @@ pub struct TrainReport {
     pub rows: Vec<MetricsRow>,
 }
 
-/// Default run directory name: `<world>[-<vehicle>]-<algo>-s<seed>` under `train.run_root`
-/// (`waypoints3d` names its vehicle, so quadrotor and tailsitter runs do not collide).
+/// Default run directory name: `<world label>-<algo>-s<seed>` under `train.run_root`.
 pub fn default_run_dir(config: &Config) -> PathBuf {
-    let world = match config.env.name {
-        crate::config::EnvName::Waypoints3d => format!(
-            "{}-{}",
-            config.env.name.as_str(),
-            config.waypoints3d.vehicle.as_str()
-        ),
-        name => name.as_str().to_string(),
-    };
     Path::new(&config.train.run_root).join(format!(
-        "{world}-{}-s{}",
+        "{}-{}-s{}",
+        config.world_label(),
         config.train.algo.as_str(),
         config.train.seed
     ))
@@ -103,10 +95,7 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
     let mut env_steps = 0u64;
     if let Some(path) = &opts.resume {
         let (loaded, loaded_cfg, ckpt) = load_policy(path)?;
-        if loaded_cfg.env.name != config.env.name
-            || loaded_cfg.policy != config.policy
-            || loaded_cfg.waypoints3d.vehicle != config.waypoints3d.vehicle
-        {
+        if loaded_cfg.world_label() != config.world_label() || loaded_cfg.policy != config.policy {
             bail!(
                 "{}: --resume needs the same world, vehicle and [policy] section as the config",
                 path.display()

@@ -18,22 +18,32 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
+/// Asserts a successful run, showing its stderr otherwise.
+fn assert_ok(out: &Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// Trains two PPO updates (4096 env steps) into `dir` with `extra` arguments; asserts success.
+fn train_tiny(dir: &Path, extra: &[&str]) {
+    let out = bin()
+        .args(["train", "--quiet", "--total-steps", "4096", "--run-dir"])
+        .arg(dir)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert_ok(&out);
+}
+
 /// A small trained run shared by the tests (trained once).
 fn run_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
         let dir = scratch("run");
-        let out = bin()
-            .args(["train", "--quiet", "--total-steps", "4096", "--run-dir"])
-            .arg(&dir)
-            .args(["--set", "train.eval_episodes=8"])
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        train_tiny(&dir, &["--set", "train.eval_episodes=8"]);
         dir
     })
 }
@@ -101,11 +111,7 @@ fn eval_reports_the_spec_json() {
         .args(["--episodes", "20", "--json"])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for key in [
         "episodes",
@@ -175,11 +181,7 @@ fn resume_continues_from_the_checkpoint() {
         .arg(run_dir().join("final.safetensors"))
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     assert_eq!(csv.lines().count(), 2, "one more update from 4096 to 6144");
     assert!(csv.lines().nth(1).unwrap().starts_with("6144,"));
@@ -373,20 +375,13 @@ fn every_config_file_loads() {
 #[test]
 fn waypoints_train_eval_and_trajectories_end_to_end() {
     let dir = scratch("waypoints");
-    let config =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/waypoints3d-tailsitter-ppo.toml");
-    let out = bin()
-        .args(["train", "--quiet", "--total-steps", "4096", "--config"])
-        .arg(&config)
-        .arg("--run-dir")
-        .arg(&dir)
-        .args(["--set", "train.eval_episodes=2"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let config = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/waypoints3d-tailsitter-ppo.toml"
+    );
+    train_tiny(
+        &dir,
+        &["--config", config, "--set", "train.eval_episodes=2"],
     );
     let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     assert!(csv.lines().next().unwrap().contains("mean_targets"));
@@ -405,11 +400,7 @@ fn waypoints_train_eval_and_trajectories_end_to_end() {
         .arg(&svg)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v.get("mean_targets").is_some(), "{v}");
     let text = std::fs::read_to_string(&svg).unwrap();

@@ -34,6 +34,48 @@ pub fn vehicle_body(
     (body, collider)
 }
 
+/// A rapier world with gravity `gravity` m/s² along −z stepping at `physics_hz`, holding `body`
+/// with its `collider` and, inserted after them, the ground: a 100 × 100 m slab whose top is
+/// z = 0. Returns the world and the handles of the body, its collider and the ground.
+pub fn ground_scene(
+    gravity: f32,
+    physics_hz: u32,
+    body: RigidBody,
+    collider: Collider,
+) -> (
+    PhysicsWorld,
+    RigidBodyHandle,
+    ColliderHandle,
+    ColliderHandle,
+) {
+    let mut physics = PhysicsWorld::new();
+    physics.gravity = Vector::new(0.0, 0.0, -gravity);
+    physics.integration_parameters.dt = 1.0 / physics_hz as f32;
+    let (body, collider) = physics.insert(body, collider);
+    let ground = physics.insert_collider(
+        ColliderBuilder::cuboid(50.0, 50.0, 0.5)
+            .translation(Vector::new(0.0, 0.0, -0.5))
+            .friction(0.8)
+            .build(),
+        None,
+    );
+    (physics, body, collider, ground)
+}
+
+/// Whether colliders `a` and `b` have an active contact after the last step.
+pub fn in_contact(physics: &PhysicsWorld, a: ColliderHandle, b: ColliderHandle) -> bool {
+    physics
+        .contact_pair(a, b)
+        .is_some_and(|p| p.has_any_active_contact())
+}
+
+/// Each rotor's speed `rpm` in command units, (rpm/hover − 1)/motor_range, written into `out`.
+fn speeds_in_command_units(rpm: &[f32], hover_rpm: f32, motor_range: f32, out: &mut [f32]) {
+    for (o, w) in out.iter_mut().zip(rpm) {
+        *o = (w / hover_rpm - 1.0) / motor_range;
+    }
+}
+
 /// What `waypoints3d` needs of a vehicle: a body, a command step and the forces of one physics
 /// step. Actions are always four numbers in [−1, 1].
 pub trait Airframe: Send {
@@ -105,10 +147,8 @@ impl Airframe for QuadAirframe {
         self.quad.apply(body, self.rpm_cmd, dt);
     }
     fn rotor_speeds(&self, out: &mut [f32]) {
-        let (h, r) = (self.quad.hover_rpm(), self.quad.config().motor_range);
-        for (o, w) in out.iter_mut().zip(self.quad.rpm) {
-            *o = (w / h - 1.0) / r;
-        }
+        let q = &self.quad;
+        speeds_in_command_units(&q.rpm, q.hover_rpm(), q.config().motor_range, out);
     }
 }
 
@@ -138,10 +178,7 @@ impl Airframe for Tailsitter {
         Tailsitter::apply(self, body);
     }
     fn rotor_speeds(&self, out: &mut [f32]) {
-        let (h, r) = (self.hover_rpm(), self.config().motor_range);
-        for (o, w) in out.iter_mut().zip(self.rpm) {
-            *o = (w / h - 1.0) / r;
-        }
+        speeds_in_command_units(&self.rpm, self.hover_rpm(), self.config().motor_range, out);
     }
 }
 

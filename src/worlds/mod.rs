@@ -35,6 +35,14 @@ pub enum ActionSpace {
 }
 
 impl ActionSpace {
+    /// `n` continuous components, each in [−1, 1].
+    pub fn unit_box(n: usize) -> ActionSpace {
+        ActionSpace::Box {
+            low: vec![-1.0; n],
+            high: vec![1.0; n],
+        }
+    }
+
     /// Floats per action.
     pub fn width(&self) -> usize {
         match self {

@@ -229,10 +229,7 @@ impl World for Targets2d {
     fn action_space(&self) -> ActionSpace {
         match self.cfg.actions {
             TargetsActions::Discrete => ActionSpace::Discrete(NUM_ACTIONS),
-            TargetsActions::Continuous => ActionSpace::Box {
-                low: vec![-1.0; 2],
-                high: vec![1.0; 2],
-            },
+            TargetsActions::Continuous => ActionSpace::unit_box(2),
         }
     }
 

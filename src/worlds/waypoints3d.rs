@@ -23,6 +23,7 @@
 //!
 //! [`Waypoints3dReward`]: crate::config::Waypoints3dReward
 
+use super::airframe::{ground_scene, in_contact};
 pub use super::airframe::{make_airframe, Airframe, QuadAirframe};
 use super::{clamp_action, ActionSpace, Info, Outcome, Step, World};
 use crate::config::{Config, Waypoints3dConfig};
@@ -46,18 +47,9 @@ struct Scene {
 
 impl Scene {
     fn new(airframe: &dyn Airframe, position: Vector) -> Scene {
-        let mut physics = PhysicsWorld::new();
-        physics.gravity = Vector::new(0.0, 0.0, -airframe.gravity());
-        physics.integration_parameters.dt = 1.0 / airframe.physics_hz() as f32;
         let (body, collider) = airframe.build(position);
-        let (body, collider) = physics.insert(body, collider);
-        let ground = physics.insert_collider(
-            ColliderBuilder::cuboid(50.0, 50.0, 0.5)
-                .translation(Vector::new(0.0, 0.0, -0.5))
-                .friction(0.8)
-                .build(),
-            None,
-        );
+        let (physics, body, collider, ground) =
+            ground_scene(airframe.gravity(), airframe.physics_hz(), body, collider);
         Scene {
             physics,
             body,
@@ -67,9 +59,7 @@ impl Scene {
     }
 
     fn touching_ground(&self) -> bool {
-        self.physics
-            .contact_pair(self.collider, self.ground)
-            .is_some_and(|p| p.has_any_active_contact())
+        in_contact(&self.physics, self.collider, self.ground)
     }
 }
 
@@ -208,10 +198,7 @@ impl World for Waypoints3d {
     }
 
     fn action_space(&self) -> ActionSpace {
-        ActionSpace::Box {
-            low: vec![-1.0; 4],
-            high: vec![1.0; 4],
-        }
+        ActionSpace::unit_box(4)
     }
 
     fn reward_terms(&self) -> &'static [&'static str] {

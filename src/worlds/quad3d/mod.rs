@@ -48,6 +48,7 @@ pub use hover::hover3d;
 pub use mission::mission3d;
 pub use navigate::navigate3d;
 
+use super::airframe::in_contact;
 use super::{ActionSpace, Info, Outcome, Step, World};
 use crate::config::{Obstacle, Quad3dConfig};
 use rand::SeedableRng;
@@ -273,19 +274,10 @@ impl QuadSim {
         position: Vector,
         rotation: Rotation,
     ) -> QuadSim {
-        let mut physics = PhysicsWorld::new();
-        physics.gravity = Vector::new(0.0, 0.0, -cfg.gravity);
-        physics.integration_parameters.dt = 1.0 / cfg.physics_hz as f32;
         let vehicle = Quadrotor::new(cfg.clone());
         let (body, collider) = vehicle.build(position, rotation);
-        let (drone, drone_collider) = physics.insert(body, collider);
-        let ground = physics.insert_collider(
-            ColliderBuilder::cuboid(50.0, 50.0, 0.5)
-                .translation(Vector::new(0.0, 0.0, -0.5))
-                .friction(0.8)
-                .build(),
-            None,
-        );
+        let (mut physics, drone, drone_collider, ground) =
+            super::airframe::ground_scene(cfg.gravity, cfg.physics_hz, body, collider);
         let obstacles = obstacles
             .iter()
             .map(|o| physics.insert_collider(obstacle_collider(o), None))
@@ -353,18 +345,14 @@ impl QuadSim {
 
     /// Whether the drone's collider has an active contact with any obstacle.
     pub fn touching_obstacle(&self) -> bool {
-        self.obstacles.iter().any(|&o| {
-            self.physics
-                .contact_pair(self.drone_collider, o)
-                .is_some_and(|p| p.has_any_active_contact())
-        })
+        self.obstacles
+            .iter()
+            .any(|&o| in_contact(&self.physics, self.drone_collider, o))
     }
 
     /// Whether the drone touches the ground.
     pub fn touching_ground(&self) -> bool {
-        self.physics
-            .contact_pair(self.drone_collider, self.ground)
-            .is_some_and(|p| p.has_any_active_contact())
+        in_contact(&self.physics, self.drone_collider, self.ground)
     }
 
     /// Distance from `origin` along unit `dir` to the first collider other than the drone, up to
@@ -644,10 +632,7 @@ impl World for Quad3d {
     }
 
     fn action_space(&self) -> ActionSpace {
-        ActionSpace::Box {
-            low: vec![-1.0; 4],
-            high: vec![1.0; 4],
-        }
+        ActionSpace::unit_box(4)
     }
 
     fn reward_terms(&self) -> &'static [&'static str] {
