@@ -232,17 +232,23 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-fn run_train(args: TrainArgs) -> Result<()> {
-    let config = Config::load(args.config.as_deref(), &args.overrides())?;
+/// A flag that the first Ctrl-C sets (printing `what` happens now); a second Ctrl-C, while
+/// saving, exits at once.
+fn stop_on_ctrl_c(what: &'static str) -> Arc<AtomicBool> {
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
-    // A second Ctrl-C while saving falls through to the default (exit at once).
     let _ = ctrlc::set_handler(move || {
         if flag.swap(true, Ordering::SeqCst) {
             std::process::exit(130);
         }
-        eprintln!("\ninterrupted: finishing the current update and saving…");
+        eprintln!("\ninterrupted: {what}");
     });
+    stop
+}
+
+fn run_train(args: TrainArgs) -> Result<()> {
+    let config = Config::load(args.config.as_deref(), &args.overrides())?;
+    let stop = stop_on_ctrl_c("finishing the current update and saving…");
     let opts = TrainOptions {
         run_dir: args.run_dir,
         resume: args.resume,
@@ -324,15 +330,21 @@ fn run_eval(args: EvalArgs) -> Result<()> {
     };
     let (config, report) = match &args.checkpoint {
         Some(path) if peek_format(path)?.as_deref() == Some(TABLE_FORMAT) => {
-            let (table, config) = crate::algos::mc::load_table(path)?;
-            let report = crate::algos::mc::evaluate_table(&table, &config, &opts);
+            let (table, config) = crate::tabular::mc::load_table(path)?;
+            let report = crate::tabular::mc::evaluate_table(&table, &config, &opts);
             (config, report)
         }
         Some(path) => {
             let (mut policy, config, _) = load_policy(path)?;
             let report = evaluate(&mut policy, &config, &opts)?;
             if let Some(svg) = &args.trajectories {
-                draw_eval_trajectories(svg, &mut policy, &config, &opts, args.trajectory_episodes)?;
+                crate::viz::trajectories::draw_evaluation(
+                    svg,
+                    &mut policy,
+                    &config,
+                    opts.seed,
+                    args.trajectory_episodes,
+                )?;
                 if !args.json {
                     println!("wrote {}", svg.display());
                 }
@@ -380,49 +392,6 @@ fn run_eval(args: EvalArgs) -> Result<()> {
         }
     }
     Ok(())
-}
-
-/// Flies the first `count` evaluation episodes of a 3D world again and draws them.
-fn draw_eval_trajectories(
-    path: &std::path::Path,
-    policy: &mut crate::policy::ActorCritic,
-    config: &Config,
-    opts: &EvalOptions,
-    count: usize,
-) -> Result<()> {
-    use crate::worlds::quad3d::{draw_trajectories, make_quad3d, record_trajectories};
-    let eval_config = config.for_evaluation();
-    let seeds: Vec<u64> = (0..count.max(1) as u64)
-        .map(|k| crate::eval::eval_episode_seed(opts.seed, k))
-        .collect();
-    if config.env.name == crate::config::EnvName::Waypoints3d {
-        use crate::worlds::waypoints3d::{record_flights, Waypoints3d};
-        let mut world = Waypoints3d::new(&eval_config);
-        let flights = record_flights(&mut world, policy, &seeds)?;
-        let title = format!(
-            "waypoints3d ({}): {} evaluation episodes, rings = targets",
-            config.waypoints3d.vehicle.as_str(),
-            flights.len()
-        );
-        return crate::plot::trajectories(path, &title, &flights, &[], &[])
-            .map_err(|e| anyhow::anyhow!("{}: cannot draw trajectories: {e}", path.display()));
-    }
-    let Some(mut world) = make_quad3d(&eval_config) else {
-        anyhow::bail!(
-            "--trajectories: only the 3D worlds draw trajectories, not {}",
-            config.env.name.as_str()
-        );
-    };
-    let flights = record_trajectories(&mut world, policy, &seeds)?;
-    let reached = flights.iter().filter(|f| f.success).count();
-    let title = format!(
-        "{}: {} evaluation episodes ({} successful)",
-        config.env.name.as_str(),
-        flights.len(),
-        reached
-    );
-    draw_trajectories(path, &title, &world, &flights)
-        .map_err(|e| anyhow::anyhow!("{}: cannot draw trajectories: {e}", path.display()))
 }
 
 fn run_inspect(args: InspectArgs) -> Result<()> {
@@ -526,14 +495,7 @@ fn run_sweep(args: SweepArgs) -> Result<()> {
         .map(crate::sweep::parse_shard)
         .transpose()
         .map_err(|e| anyhow::anyhow!(e))?;
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    let _ = ctrlc::set_handler(move || {
-        if flag.swap(true, Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-        eprintln!("\ninterrupted: runs in flight save and stop; `--resume` continues the sweep");
-    });
+    let stop = stop_on_ctrl_c("runs in flight save and stop; `--resume` continues the sweep");
     let out = args.out.clone().unwrap_or_else(|| sweep.out.clone());
     println!(
         "sweep {}: {} runs{} → {}",

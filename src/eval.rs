@@ -2,7 +2,7 @@
 
 use crate::config::Config;
 use crate::policy::ActorCritic;
-use crate::worlds::{make_world, ActionSpace, Outcome, VecEnv};
+use crate::worlds::{make_world, ActionSpace, EpisodeRecord, Info, Outcome, VecEnv};
 use candle_core::Result;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -49,6 +49,21 @@ pub struct EpisodeResult {
     pub success: bool,
     /// Targets (goals, waypoints) reached in the episode, for worlds that have them.
     pub targets: u32,
+}
+
+impl EpisodeResult {
+    /// Episode `seed`, which returned `ret` over `length` steps and ended with `last`.
+    pub fn ended(seed: u64, ret: f32, length: u32, last: &Info) -> EpisodeResult {
+        let r = EpisodeRecord::ended(ret, length, last);
+        EpisodeResult {
+            seed,
+            ret,
+            length,
+            outcome: r.outcome,
+            success: r.success,
+            targets: r.targets,
+        }
+    }
 }
 
 fn outcome_name<S: serde::Serializer>(o: &Outcome, s: S) -> std::result::Result<S::Ok, S::Error> {
@@ -104,10 +119,7 @@ pub fn run_episodes(
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5A5A);
     let mut obs = Vec::new();
     run_episodes_with(config, opts, &mut |raw, actions| {
-        policy.prepare_obs(raw, false, &mut obs);
-        let out = policy.act(&obs, !opts.stochastic, &mut rng)?;
-        actions.clone_from(&out.actions);
-        policy.clip_actions(actions);
+        policy.act_env(raw, false, !opts.stochastic, &mut rng, &mut obs, actions)?;
         Ok(())
     })
 }
@@ -172,14 +184,7 @@ pub fn run_episodes_with(
             *ret += step.reward;
             *len += 1;
             if step.terminated || step.truncated {
-                results.push(EpisodeResult {
-                    seed: *s,
-                    ret: *ret,
-                    length: *len,
-                    outcome: step.info.outcome.unwrap_or(Outcome::Timeout),
-                    success: step.info.success,
-                    targets: step.info.targets,
-                });
+                results.push(EpisodeResult::ended(*s, *ret, *len, &step.info));
                 if (next as usize) < opts.episodes {
                     let s = eval_episode_seed(opts.seed, next);
                     env.reset_world(i, s);

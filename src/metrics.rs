@@ -1,10 +1,34 @@
-//! Per-update metrics: the row type, its CSV file, and the rolling episode window.
+//! Per-update metrics: the schema of `metrics.csv` (its row type and columns), the writer, the
+//! reader the sweep uses, and the rolling episode window. The algorithms fill [`UpdateStats`];
+//! everything that writes or reads the file goes through this module.
 
-use crate::algos::UpdateStats;
 use crate::worlds::EpisodeRecord;
+use anyhow::{Context, Result};
 use std::collections::VecDeque;
 use std::io::Write;
 use std::path::Path;
+
+/// What one update learned and measured (the SPEC 4 per-update metrics that are not episode
+/// statistics).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct UpdateStats {
+    /// Mean policy (surrogate) loss.
+    pub policy_loss: f32,
+    /// Mean value loss.
+    pub value_loss: f32,
+    /// Mean entropy of the action distribution.
+    pub entropy: f32,
+    /// Mean approximate KL divergence between old and new policy.
+    pub approx_kl: f32,
+    /// Fraction of samples whose ratio was clipped.
+    pub clip_fraction: f32,
+    /// Explained variance of the value predictions.
+    pub explained_variance: f32,
+    /// Learning rate used.
+    pub learning_rate: f32,
+    /// Global gradient norm before clipping (mean over steps).
+    pub grad_norm: f32,
+}
 
 /// Episodes the rolling statistics average over (as Stable-Baselines3's `ep_info_buffer`).
 pub const EPISODE_WINDOW: usize = 100;
@@ -137,4 +161,45 @@ impl EpisodeWindow {
         let n = self.recent.len().max(1) as f32;
         self.recent.iter().map(|e| e.targets as f32).sum::<f32>() / n
     }
+}
+
+/// Reads a run's `metrics.csv` back (the columns the sweep plots).
+pub fn read_metrics(path: &Path) -> Result<Vec<MetricsRow>> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name);
+    let (steps, eps, ret, succ) = (
+        col("env_steps"),
+        col("episodes"),
+        col("mean_return"),
+        col("success_rate"),
+    );
+    let (len, targets, entropy, policy_loss) = (
+        col("mean_length"),
+        col("mean_targets"),
+        col("entropy"),
+        col("policy_loss"),
+    );
+    let mut rows = Vec::new();
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        let get = |i: Option<usize>| i.and_then(|i| f.get(i)).and_then(|v| v.parse::<f64>().ok());
+        rows.push(MetricsRow {
+            env_steps: get(steps).unwrap_or(0.0) as u64,
+            episodes: get(eps).unwrap_or(0.0) as u64,
+            mean_return: get(ret).unwrap_or(0.0) as f32,
+            success_rate: get(succ).unwrap_or(0.0) as f32,
+            mean_length: get(len).unwrap_or(0.0) as f32,
+            mean_targets: get(targets).unwrap_or(0.0) as f32,
+            stats: UpdateStats {
+                entropy: get(entropy).unwrap_or(0.0) as f32,
+                policy_loss: get(policy_loss).unwrap_or(0.0) as f32,
+                ..Default::default()
+            },
+            ..MetricsRow::default()
+        });
+    }
+    Ok(rows)
 }

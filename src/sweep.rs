@@ -21,9 +21,9 @@
 //! a killed sweep loses at most the runs in flight. `--summarise DIR...` merges shards.
 
 use crate::config::{Config, ConfigError};
-use crate::metrics::MetricsRow;
-use crate::plot::{draw_panels, Line, Panel};
+use crate::metrics::{read_metrics, MetricsRow};
 use crate::train::{train, TrainOptions};
+use crate::viz::{draw_panels, Line, Panel};
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -674,8 +674,7 @@ pub fn summarise(dirs: &[PathBuf], out: &Path, axes: &[String]) -> Result<Summar
         "sweep learning curves (mean ± std over seeds)",
         &panels,
         3,
-    )
-    .map_err(|e| anyhow::anyhow!("{}: cannot draw curves.svg: {e}", out.display()))?;
+    )?;
 
     // Merged shards do not know the grid: read its axes back from the cell names.
     let inferred: Vec<String> = match (axes.is_empty(), order.first()) {
@@ -719,8 +718,7 @@ pub fn summarise(dirs: &[PathBuf], out: &Path, axes: &[String]) -> Result<Summar
                     band: pts.iter().map(|p| (p.0, p.2, p.3)).collect(),
                 }],
             };
-            draw_panels(&out.join("scaling.svg"), "scaling", &[panel], 1)
-                .map_err(|e| anyhow::anyhow!("{}: cannot draw scaling.svg: {e}", out.display()))?;
+            draw_panels(&out.join("scaling.svg"), "scaling", &[panel], 1)?;
         }
     }
     Ok(Summary {
@@ -786,47 +784,6 @@ fn mean_band(label: &str, curves: &[Vec<MetricsRow>], f: impl Fn(&MetricsRow) ->
         line.band.push((x as f64, m - s, m + s));
     }
     line
-}
-
-/// Reads a run's `metrics.csv` back (the columns the sweep plots).
-pub fn read_metrics(path: &Path) -> Result<Vec<MetricsRow>> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("{}: cannot read", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name);
-    let (steps, eps, ret, succ) = (
-        col("env_steps"),
-        col("episodes"),
-        col("mean_return"),
-        col("success_rate"),
-    );
-    let (len, targets, entropy, policy_loss) = (
-        col("mean_length"),
-        col("mean_targets"),
-        col("entropy"),
-        col("policy_loss"),
-    );
-    let mut rows = Vec::new();
-    for line in lines {
-        let f: Vec<&str> = line.split(',').collect();
-        let get = |i: Option<usize>| i.and_then(|i| f.get(i)).and_then(|v| v.parse::<f64>().ok());
-        rows.push(MetricsRow {
-            env_steps: get(steps).unwrap_or(0.0) as u64,
-            episodes: get(eps).unwrap_or(0.0) as u64,
-            mean_return: get(ret).unwrap_or(0.0) as f32,
-            success_rate: get(succ).unwrap_or(0.0) as f32,
-            mean_length: get(len).unwrap_or(0.0) as f32,
-            mean_targets: get(targets).unwrap_or(0.0) as f32,
-            stats: crate::algos::UpdateStats {
-                entropy: get(entropy).unwrap_or(0.0) as f32,
-                policy_loss: get(policy_loss).unwrap_or(0.0) as f32,
-                ..Default::default()
-            },
-            ..MetricsRow::default()
-        });
-    }
-    Ok(rows)
 }
 
 #[cfg(test)]

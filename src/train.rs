@@ -4,74 +4,17 @@
 use crate::algos::make_algorithm;
 use crate::checkpoint::{load_policy, save_policy};
 use crate::config::Config;
-use crate::eval::{evaluate, EvalOptions, EvalReport};
+use crate::eval::{evaluate, EvalOptions};
 use crate::metrics::{CsvLog, EpisodeWindow, MetricsRow};
 use crate::policy::ActorCritic;
 use crate::worlds::{make_world, VecEnv};
 use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::Instant;
 
-/// How to run `train` beyond what the config says.
-#[derive(Debug, Clone, Default)]
-pub struct TrainOptions {
-    /// Run directory; default `<train.run_root>/<env>-<algo>-s<seed>`.
-    pub run_dir: Option<PathBuf>,
-    /// Continue from this checkpoint's weights, normaliser and step count.
-    pub resume: Option<PathBuf>,
-    /// Show a progress bar.
-    pub progress: bool,
-    /// Set from outside (Ctrl-C) to stop after the current update; the run still saves.
-    pub stop: Option<Arc<AtomicBool>>,
-    /// Incremented by the env steps of each update (a sweep's overall progress bar).
-    pub step_counter: Option<Arc<AtomicU64>>,
-}
-
-/// What a finished run produced.
-#[derive(Debug, Clone)]
-pub struct TrainReport {
-    /// The run directory.
-    pub run_dir: PathBuf,
-    /// Env steps trained.
-    pub env_steps: u64,
-    /// Wall-clock seconds of the training loop.
-    pub wall_s: f64,
-    /// Whether Ctrl-C stopped the run early.
-    pub interrupted: bool,
-    /// Held-out evaluation of the final policy.
-    pub final_eval: EvalReport,
-    /// Best held-out success rate seen (its policy is `best.safetensors`).
-    pub best_success_rate: f64,
-    /// The per-update metrics.
-    pub rows: Vec<MetricsRow>,
-}
-
-/// Default run directory name: `<world label>-<algo>-s<seed>` under `train.run_root`.
-pub fn default_run_dir(config: &Config) -> PathBuf {
-    Path::new(&config.train.run_root).join(format!(
-        "{}-{}-s{}",
-        config.world_label(),
-        config.train.algo.as_str(),
-        config.train.seed
-    ))
-}
-
-/// Creates the run directory (`--run-dir` or the default) and writes the resolved config into it.
-pub fn prepare_run_dir(config: &Config, opts: &TrainOptions) -> Result<PathBuf> {
-    let run_dir = opts
-        .run_dir
-        .clone()
-        .unwrap_or_else(|| default_run_dir(config));
-    std::fs::create_dir_all(&run_dir)
-        .with_context(|| format!("{}: cannot create run directory", run_dir.display()))?;
-    std::fs::write(run_dir.join("config.toml"), config.to_toml())
-        .with_context(|| format!("{}: cannot write config.toml", run_dir.display()))?;
-    Ok(run_dir)
-}
+pub use crate::run_dir::{default_run_dir, prepare_run_dir, TrainOptions, TrainReport};
 
 /// Builds the seeded policy and vectorised world of a run.
 pub fn build(config: &Config) -> Result<(ActorCritic, VecEnv, ChaCha8Rng)> {
@@ -84,11 +27,19 @@ pub fn build(config: &Config) -> Result<(ActorCritic, VecEnv, ChaCha8Rng)> {
     Ok((policy, env, rng))
 }
 
-/// Trains as `config` says, writing the run directory. See the module docs.
+/// Trains as `config` says, writing the run directory: the one entry of both training paths
+/// (the tabular `mc` goes to [`crate::tabular::train_mc`], every network algorithm to
+/// [`train_network`]).
 pub fn train(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
-    if config.train.algo == crate::config::AlgoName::Mc {
-        return crate::tabular::train_mc(config, opts);
+    if config.train.algo.is_tabular() {
+        crate::tabular::train_mc(config, opts)
+    } else {
+        train_network(config, opts)
     }
+}
+
+/// The network training loop (see the module docs).
+pub fn train_network(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
     let run_dir = prepare_run_dir(config, opts)?;
 
     let (mut policy, mut env, mut rng) = build(config)?;
@@ -105,7 +56,13 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
             let values: Vec<f32> = tensor.flatten_all()?.to_vec1()?;
             policy.set_tensor(&name, &values)?;
         }
-        env_steps = ckpt.meta("env_steps")?.parse().unwrap_or(0);
+        let steps = ckpt.meta("env_steps")?;
+        env_steps = steps.parse().with_context(|| {
+            format!(
+                "{}: metadata env_steps `{steps}` is not a step count",
+                path.display()
+            )
+        })?;
     }
     let mut algo = make_algorithm(config, &policy)?;
     let mut log = CsvLog::create(&run_dir.join("metrics.csv"))
@@ -202,8 +159,7 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
         config.train.algo.as_str(),
         config.train.seed
     );
-    crate::plot::learning_curves(&run_dir.join("curves.svg"), &title, &rows)
-        .map_err(|e| anyhow::anyhow!("{}: cannot draw curves.svg: {e}", run_dir.display()))?;
+    crate::viz::learning_curves(&run_dir.join("curves.svg"), &title, &rows)?;
     Ok(TrainReport {
         run_dir,
         env_steps,

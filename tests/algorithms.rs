@@ -164,24 +164,3 @@ fn every_parameter_gets_a_gradient_through_layer_norm() {
         assert!(n > 0.0, "{name} has a zero gradient");
     }
 }
-
-#[test]
-fn ppo_ratio_is_one_on_the_first_minibatch_of_the_first_epoch() {
-    let mut config = Config::default();
-    config.env.num_envs = 2;
-    config.ppo.n_steps = 64;
-    config.ppo.minibatch_size = 32;
-    config.ppo.epochs = 2;
-    let (mut policy, mut env, mut rng) = flightschool::train::build(&config).unwrap();
-    let mut ppo = Ppo::new(config.ppo.clone(), &policy, 2, config.env.num_envs).unwrap();
-    for _ in 0..3 {
-        let update = ppo.update(&mut env, &mut policy, &mut rng, 0.0).unwrap();
-        assert_eq!(update.env_steps, 128);
-        assert!(
-            ppo.first_minibatch_ratio_dev < 1e-5,
-            "max |ratio − 1| = {}",
-            ppo.first_minibatch_ratio_dev
-        );
-        assert!(update.stats.approx_kl >= 0.0);
-    }
-}

@@ -1,12 +1,12 @@
 //! Learning on `targets2d`, bounded and seeded: the Monte Carlo baseline and PPO both beat a
 //! uniformly random policy; the first-visit update and the Q-table checkpoint by hand.
 
-use flightschool::algos::mc::{load_table, run_table_episodes, save_table, McLearner, QTable};
 use flightschool::checkpoint::{peek_format, read, POLICY_FORMAT, TABLE_FORMAT};
 use flightschool::config::{Config, McConfig, Targets2dConfig};
 use flightschool::eval::{eval_episode_seed, EvalOptions};
+use flightschool::tabular::mc::{load_table, run_table_episodes, save_table, McLearner, QTable};
 use flightschool::train::{train, TrainOptions};
-use flightschool::worlds::targets2d::{Targets2d, NUM_ACTIONS, OBS_DIM};
+use flightschool::worlds::planar::targets2d::{Targets2d, NUM_ACTIONS, OBS_DIM};
 use flightschool::worlds::World;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -95,7 +95,7 @@ fn monte_carlo_beats_a_random_policy() {
     let world = Targets2dConfig::default();
     let mut learner = McLearner::new(&world, &cfg, 1);
     let eps: Vec<_> = (0..3000).map(|_| learner.run_episode()).collect();
-    let mean = |s: &[flightschool::algos::mc::McEpisode]| {
+    let mean = |s: &[flightschool::tabular::mc::McEpisode]| {
         s.iter().map(|e| e.ret as f64).sum::<f64>() / s.len() as f64
     };
     let (first, last) = (mean(&eps[..500]), mean(&eps[2500..]));

@@ -2,7 +2,9 @@
 //! outcomes, the solid platform, reward bookkeeping and determinism.
 
 use flightschool::config::{Landing2dConfig, LandingReward};
-use flightschool::worlds::landing2d::{Landing2d, DRONE_HALF, FRAME, OBS_DIM, PLATFORM_HALF};
+use flightschool::worlds::planar::landing2d::{
+    Landing2d, DRONE_HALF, FRAME, OBS_DIM, PLATFORM_HALF,
+};
 use flightschool::worlds::{Outcome, Step, World};
 use rand::{Rng, SeedableRng};
 

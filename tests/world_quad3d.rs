@@ -5,8 +5,9 @@
 use flightschool::config::{Obstacle, Quad3dConfig};
 use flightschool::worlds::quad3d::{
     hover::hover3d_task, hover3d, mission3d, navigate3d, ray_directions, Quad3d, QuadSim,
-    Quadrotor, BASE_OBS_DIM, NUM_RAYS, REWARD_TERMS,
+    BASE_OBS_DIM, NUM_RAYS, REWARD_TERMS,
 };
+use flightschool::worlds::vehicles::quadrotor::Quadrotor;
 use flightschool::worlds::{Outcome, World};
 use rapier3d::prelude::{Rotation, Vector};
 

@@ -3,7 +3,7 @@
 //! config files.
 
 use flightschool::config::{AlgoName, Config, EnvName, Targets2dConfig, TargetsActions};
-use flightschool::worlds::targets2d::{
+use flightschool::worlds::planar::targets2d::{
     discrete_index, discrete_throttles, table_state, Targets2d, HOVER_ACTION, NUM_ACTIONS, OBS_DIM,
 };
 use flightschool::worlds::{ActionSpace, Outcome, Step, World};

@@ -5,9 +5,11 @@
 use flightschool::config::{
     Config, Quad3dConfig, RotorResponse, TailsitterConfig, VehicleName, Waypoints3dConfig,
 };
-use flightschool::worlds::quad3d::{QuadSim, Quadrotor};
-use flightschool::worlds::tailsitter::Tailsitter;
-use flightschool::worlds::waypoints3d::{QuadAirframe, Waypoints3d, BASE_OBS_DIM, REWARD_TERMS};
+use flightschool::worlds::quad3d::QuadSim;
+use flightschool::worlds::vehicles::airframe::QuadAirframe;
+use flightschool::worlds::vehicles::quadrotor::Quadrotor;
+use flightschool::worlds::vehicles::tailsitter::Tailsitter;
+use flightschool::worlds::waypoints3d::{Waypoints3d, BASE_OBS_DIM, REWARD_TERMS};
 use flightschool::worlds::{Outcome, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

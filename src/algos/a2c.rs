@@ -1,10 +1,10 @@
 //! A2C: synchronous advantage actor-critic, following Stable-Baselines3's `A2C`.
 
+use super::on_policy::{combined_loss, Collect, OnPolicy};
 use super::optim::Optim;
-use super::ppo::gather_rows;
-use super::rollout::{RewardNorm, Rollout};
+use super::rollout::gather_rows;
 use super::{explained_variance, Algorithm, Profile, Update, UpdateStats};
-use crate::config::A2cConfig;
+use crate::config::{A2cConfig, Config};
 use crate::policy::ActorCritic;
 use crate::worlds::VecEnv;
 use candle_core::{Device, Result, Tensor};
@@ -13,22 +13,24 @@ use rand_chacha::ChaCha8Rng;
 /// The A2C learner: N worlds × `n_steps`, one RMSprop step per batch.
 pub struct A2c {
     cfg: A2cConfig,
-    optim: Optim,
-    rollout: Rollout,
-    loss_forward: std::time::Duration,
+    state: OnPolicy,
+}
+
+/// [`super::REGISTRY`]'s builder: `[a2c]` of `config`, over `env.num_envs` worlds.
+pub fn build(config: &Config, policy: &ActorCritic) -> Result<Box<dyn Algorithm>> {
+    Ok(Box::new(A2c::new(
+        config.a2c.clone(),
+        policy,
+        config.env.num_envs,
+    )?))
 }
 
 impl A2c {
     /// A learner with RMSprop over all of `policy`'s variables, collecting from `num_envs` worlds.
     pub fn new(cfg: A2cConfig, policy: &ActorCritic, num_envs: usize) -> Result<A2c> {
         let optim = Optim::rmsprop(policy.vars(), cfg.learning_rate, cfg.rms_alpha, cfg.rms_eps)?;
-        let reward_norm = cfg.normalize_rewards.then(|| RewardNorm::new(num_envs));
-        Ok(A2c {
-            cfg,
-            optim,
-            rollout: Rollout::new(reward_norm),
-            loss_forward: std::time::Duration::ZERO,
-        })
+        let state = OnPolicy::new(optim, cfg.normalize_rewards, num_envs);
+        Ok(A2c { cfg, state })
     }
 }
 
@@ -41,16 +43,15 @@ impl Algorithm for A2c {
         progress: f64,
     ) -> Result<Update> {
         let c = &self.cfg;
-        let lr = if c.lr_decay {
-            c.learning_rate * (1.0 - progress).max(0.0)
-        } else {
-            c.learning_rate
+        let collect = Collect {
+            learning_rate: c.learning_rate,
+            lr_decay: c.lr_decay,
+            n_steps: c.n_steps,
+            gamma: c.gamma,
+            gae_lambda: c.gae_lambda,
         };
-        self.optim.set_lr(lr);
-        let episodes = self
-            .rollout
-            .collect(env, policy, rng, c.n_steps, c.gamma, c.gae_lambda)?;
-        let r = &self.rollout;
+        let (lr, episodes) = self.state.collect(&collect, env, policy, rng, progress)?;
+        let r = &self.state.rollout;
         let n = r.len();
         let t_loss = std::time::Instant::now();
         let all: Vec<usize> = (0..n).collect();
@@ -67,10 +68,11 @@ impl Algorithm for A2c {
         let pg_loss = (&logp * &adv)?.mean_all()?.neg()?;
         let v_loss = (&value - &returns)?.sqr()?.mean_all()?;
         let ent = entropy.mean_all()?;
-        let loss = ((&pg_loss - (&ent * c.ent_coef as f64)?)? + (&v_loss * c.value_coef as f64)?)?;
+        let loss = combined_loss(&pg_loss, &ent, &v_loss, c.ent_coef, c.value_coef)?;
         let vars = policy.vars();
-        self.loss_forward += t_loss.elapsed();
+        self.state.loss_forward += t_loss.elapsed();
         let norm = self
+            .state
             .optim
             .backward_clip_step(&loss, &vars, c.max_grad_norm)?;
         Ok(Update {
@@ -90,8 +92,6 @@ impl Algorithm for A2c {
     }
 
     fn profile(&self) -> Profile {
-        let mut p = self.rollout.profile.add(&self.optim.profile);
-        p.loss_forward = self.loss_forward;
-        p
+        self.state.profile()
     }
 }

@@ -3,11 +3,13 @@
 
 pub mod a2c;
 pub mod gae;
-pub mod mc;
+pub mod on_policy;
 pub mod optim;
 pub mod ppo;
 pub mod reinforce;
 pub mod rollout;
+
+pub use crate::metrics::UpdateStats;
 
 use crate::config::{AlgoName, Config};
 use crate::policy::ActorCritic;
@@ -15,28 +17,6 @@ use crate::worlds::{EpisodeRecord, VecEnv};
 use candle_core::Result;
 use rand_chacha::ChaCha8Rng;
 use std::time::Duration;
-
-/// What one update learned and measured (the SPEC 4 per-update metrics that are not episode
-/// statistics).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct UpdateStats {
-    /// Mean policy (surrogate) loss.
-    pub policy_loss: f32,
-    /// Mean value loss.
-    pub value_loss: f32,
-    /// Mean entropy of the action distribution.
-    pub entropy: f32,
-    /// Mean approximate KL divergence between old and new policy.
-    pub approx_kl: f32,
-    /// Fraction of samples whose ratio was clipped.
-    pub clip_fraction: f32,
-    /// Explained variance of the value predictions.
-    pub explained_variance: f32,
-    /// Learning rate used.
-    pub learning_rate: f32,
-    /// Global gradient norm before clipping (mean over steps).
-    pub grad_norm: f32,
-}
 
 /// Where an algorithm's time went, accumulated since it was built (for `flightschool bench`).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -98,27 +78,24 @@ pub trait Algorithm {
     }
 }
 
+/// Builds an algorithm from the run's config, with its optimiser over the policy's variables.
+pub type Build = fn(&Config, &ActorCritic) -> Result<Box<dyn Algorithm>>;
+
+/// The network algorithms, one registration line each. (The tabular `mc` has no network and
+/// trains through `tabular::train_mc`.)
+pub const REGISTRY: &[(AlgoName, Build)] = &[
+    (AlgoName::Reinforce, reinforce::build),
+    (AlgoName::A2c, a2c::build),
+    (AlgoName::Ppo, ppo::build),
+];
+
 /// Builds the algorithm the config names, with its optimiser over `policy`'s variables.
 pub fn make_algorithm(config: &Config, policy: &ActorCritic) -> Result<Box<dyn Algorithm>> {
-    Ok(match config.train.algo {
-        AlgoName::Reinforce => {
-            Box::new(reinforce::Reinforce::new(config.reinforce.clone(), policy)?)
-        }
-        AlgoName::A2c => Box::new(a2c::A2c::new(
-            config.a2c.clone(),
-            policy,
-            config.env.num_envs,
-        )?),
-        AlgoName::Ppo => Box::new(ppo::Ppo::new(
-            config.ppo.clone(),
-            policy,
-            config.train.threads,
-            config.env.num_envs,
-        )?),
-        AlgoName::Mc => candle_core::bail!(
-            "`mc` is tabular and has no network: train it with `tabular::train_mc`"
-        ),
-    })
+    let name = config.train.algo;
+    match REGISTRY.iter().find(|(n, _)| *n == name) {
+        Some((_, build)) => build(config, policy),
+        None => candle_core::bail!("`{}` is not a network algorithm", name.as_str()),
+    }
 }
 
 /// 1 − Var(returns − values) / Var(returns); NaN-free (0 when the returns are constant).

@@ -7,6 +7,7 @@ use candle_nn::Optimizer as _;
 use candle_optimisers::adam::{Adam, ParamsAdam};
 use candle_optimisers::rmsprop::{ParamsRMSprop, RMSprop};
 use candle_optimisers::Decay;
+use std::ops::Range;
 use std::time::Instant;
 
 /// One of the optimisers the algorithms use, with the time spent in it.
@@ -115,4 +116,70 @@ pub fn clip_grad_norm(grads: &mut GradStore, vars: &[Var], max_norm: f32) -> Res
         }
     }
     Ok(norm)
+}
+
+/// Data-parallel gradients of one minibatch of `len` samples: splits `0..len` into at most
+/// `threads` contiguous slices, runs `f` on each slice on its own scoped thread (the calling
+/// thread takes the first), and merges the slices' gradients of `vars` into their size-weighted
+/// mean — the minibatch's gradient, up to the order of float sums. With one slice the gradient
+/// is `f`'s own, untouched. Returns the merged gradients and each slice's (size, what `f`
+/// measured besides), in order.
+pub fn data_parallel_grads<T: Send>(
+    len: usize,
+    threads: usize,
+    vars: &[Var],
+    f: impl Fn(Range<usize>) -> Result<(GradStore, T)> + Sync,
+) -> Result<(GradStore, Vec<(usize, T)>)> {
+    let parts = threads.clamp(1, len.max(1));
+    let size = len.div_ceil(parts).max(1);
+    let slices: Vec<Range<usize>> = (0..len)
+        .step_by(size)
+        .map(|a| a..(a + size).min(len))
+        .collect();
+    let results: Vec<Result<(GradStore, T)>> = if slices.len() <= 1 {
+        vec![f(0..len)]
+    } else {
+        let f = &f;
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = slices[1..]
+                .iter()
+                .map(|r| {
+                    let r = r.clone();
+                    scope.spawn(move || f(r))
+                })
+                .collect();
+            let first = f(slices[0].clone());
+            std::iter::once(first)
+                .chain(
+                    handles
+                        .into_iter()
+                        .map(|h| h.join().expect("a gradient thread panicked")),
+                )
+                .collect()
+        })
+    };
+    let mut parts = results.into_iter().collect::<Result<Vec<_>>>()?.into_iter();
+    let sizes: Vec<usize> = slices.iter().map(|r| r.len()).collect();
+    let (mut grads, first) = parts.next().expect("at least one slice");
+    let rest: Vec<(GradStore, T)> = parts.collect();
+    let n = len as f64;
+    if !rest.is_empty() {
+        for var in vars {
+            let t = var.as_tensor();
+            let Some(g0) = grads.remove(t) else { continue };
+            let mut acc = g0.affine(sizes[0] as f64 / n, 0.0)?;
+            for (k, (g, _)) in rest.iter().enumerate() {
+                if let Some(g) = g.get(t) {
+                    acc = (acc + g.affine(sizes[k + 1] as f64 / n, 0.0)?)?;
+                }
+            }
+            grads.insert(t, acc);
+        }
+    }
+    let extras = std::iter::once(first)
+        .chain(rest.into_iter().map(|(_, e)| e))
+        .zip(sizes)
+        .map(|(e, k)| (k, e))
+        .collect();
+    Ok((grads, extras))
 }

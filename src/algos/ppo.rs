@@ -1,9 +1,10 @@
 //! PPO with a clipped ratio (Schulman et al. 2017), following CleanRL's `ppo.py`.
 
-use super::optim::Optim;
-use super::rollout::{RewardNorm, Rollout};
+use super::on_policy::{combined_loss, Collect, OnPolicy};
+use super::optim::{data_parallel_grads, Optim};
+use super::rollout::{gather_rows, Rollout};
 use super::{explained_variance, Algorithm, Profile, Update, UpdateStats};
-use crate::config::PpoConfig;
+use crate::config::{Config, PpoConfig};
 use crate::policy::ActorCritic;
 use crate::worlds::VecEnv;
 use candle_core::backprop::GradStore;
@@ -16,21 +17,11 @@ use std::time::{Duration, Instant};
 pub struct Ppo {
     cfg: PpoConfig,
     threads: usize,
-    optim: Optim,
-    rollout: Rollout,
-    loss_forward: std::time::Duration,
+    state: OnPolicy,
     /// Largest |ratio − 1| on the first minibatch of the first epoch of the latest update
-    /// (0 up to float rounding: the policy has not moved yet).
-    pub first_minibatch_ratio_dev: f32,
-}
-
-/// Rows `idx` of a row-major `[_, width]` buffer, as a `[idx.len(), width]` tensor.
-pub(crate) fn gather_rows(src: &[f32], width: usize, idx: &[usize]) -> Result<Tensor> {
-    let mut out = Vec::with_capacity(idx.len() * width);
-    for &i in idx {
-        out.extend_from_slice(&src[i * width..(i + 1) * width]);
-    }
-    Tensor::from_vec(out, (idx.len(), width), &Device::Cpu)
+    /// (0 up to float rounding: the policy has not moved yet). Unit tests only.
+    #[cfg(test)]
+    first_minibatch_ratio_dev: f32,
 }
 
 /// Loss terms of a slice, for the update's statistics.
@@ -58,10 +49,8 @@ impl LossTerms {
     }
 }
 
-/// The gradients of one slice of a minibatch, and what it measured.
-struct SliceGrads {
-    grads: GradStore,
-    n: usize,
+/// What one slice of a minibatch measured besides its gradients.
+struct SliceStats {
     stats: LossTerms,
     log_ratios: Vec<f32>,
     forward_time: Duration,
@@ -75,7 +64,7 @@ fn slice_grads(
     c: &PpoConfig,
     idx: &[usize],
     adv: &[f32],
-) -> Result<SliceGrads> {
+) -> Result<(GradStore, SliceStats)> {
     let t0 = Instant::now();
     let n = idx.len();
     let obs = gather_rows(&r.obs, policy.obs_dim, idx)?;
@@ -105,12 +94,10 @@ fn slice_grads(
         (v_err.mean_all()? * 0.5)?
     };
     let ent = entropy.mean_all()?;
-    let loss = ((&pg_loss - (&ent * c.ent_coef as f64)?)? + (&v_loss * c.value_coef as f64)?)?;
+    let loss = combined_loss(&pg_loss, &ent, &v_loss, c.ent_coef, c.value_coef)?;
     let forward_time = t0.elapsed();
     let grads = loss.backward()?;
-    Ok(SliceGrads {
-        grads,
-        n,
+    let measured = SliceStats {
         stats: LossTerms {
             policy_loss: pg_loss.to_scalar()?,
             value_loss: v_loss.to_scalar()?,
@@ -118,7 +105,19 @@ fn slice_grads(
         },
         log_ratios: log_ratio.to_vec1()?,
         forward_time,
-    })
+    };
+    Ok((grads, measured))
+}
+
+/// [`super::REGISTRY`]'s builder: `[ppo]` of `config`, `train.threads` gradient threads, over
+/// `env.num_envs` worlds.
+pub fn build(config: &Config, policy: &ActorCritic) -> Result<Box<dyn Algorithm>> {
+    Ok(Box::new(Ppo::new(
+        config.ppo.clone(),
+        policy,
+        config.train.threads,
+        config.env.num_envs,
+    )?))
 }
 
 impl Ppo {
@@ -132,13 +131,12 @@ impl Ppo {
         num_envs: usize,
     ) -> Result<Ppo> {
         let optim = Optim::adam(policy.vars(), cfg.learning_rate, cfg.adam_eps, 0.0)?;
-        let reward_norm = cfg.normalize_rewards.then(|| RewardNorm::new(num_envs));
+        let state = OnPolicy::new(optim, cfg.normalize_rewards, num_envs);
         Ok(Ppo {
             threads: threads.max(1),
             cfg,
-            optim,
-            rollout: Rollout::new(reward_norm),
-            loss_forward: std::time::Duration::ZERO,
+            state,
+            #[cfg(test)]
             first_minibatch_ratio_dev: f32::NAN,
         })
     }
@@ -153,96 +151,64 @@ impl Algorithm for Ppo {
         progress: f64,
     ) -> Result<Update> {
         let c = &self.cfg;
-        let lr = if c.lr_decay {
-            c.learning_rate * (1.0 - progress).max(0.0)
-        } else {
-            c.learning_rate
+        let collect = Collect {
+            learning_rate: c.learning_rate,
+            lr_decay: c.lr_decay,
+            n_steps: c.n_steps,
+            gamma: c.gamma,
+            gae_lambda: c.gae_lambda,
         };
-        self.optim.set_lr(lr);
-        let episodes = self
-            .rollout
-            .collect(env, policy, rng, c.n_steps, c.gamma, c.gae_lambda)?;
-        let r = &self.rollout;
+        let (lr, episodes) = self.state.collect(&collect, env, policy, rng, progress)?;
+        let r = &self.state.rollout;
         let batch = r.len();
         let vars = policy.vars();
         let mut idx: Vec<usize> = (0..batch).collect();
         let mut sums = UpdateStats::default();
         let mut count = 0.0f32;
         let policy: &ActorCritic = policy;
-        'epochs: for epoch in 0..c.epochs {
+        for epoch in 0..c.epochs {
             idx.shuffle(rng);
+            let mut kl = 0.0;
             for (m, mb) in idx.chunks(c.minibatch_size.min(batch)).enumerate() {
                 let t_loss = Instant::now();
                 let mut adv: Vec<f32> = mb.iter().map(|&i| r.advantages[i]).collect();
                 if c.normalize_advantages {
                     super::normalize(&mut adv);
                 }
-                // Data-parallel: each thread takes a slice of the minibatch; the minibatch's
-                // gradient is the size-weighted mean of the slices' gradients.
-                let parts = self.threads.clamp(1, mb.len());
-                let size = mb.len().div_ceil(parts);
-                let slices: Vec<(&[usize], &[f32])> =
-                    mb.chunks(size).zip(adv.chunks(size)).collect();
-                let results: Vec<Result<SliceGrads>> = if slices.len() == 1 {
-                    vec![slice_grads(policy, r, c, slices[0].0, slices[0].1)]
-                } else {
-                    std::thread::scope(|scope| {
-                        // The calling thread takes the first slice itself.
-                        let handles: Vec<_> = slices[1..]
-                            .iter()
-                            .map(|(ix, a)| scope.spawn(move || slice_grads(policy, r, c, ix, a)))
-                            .collect();
-                        let first = slice_grads(policy, r, c, slices[0].0, slices[0].1);
-                        std::iter::once(first)
-                            .chain(
-                                handles
-                                    .into_iter()
-                                    .map(|h| h.join().expect("a gradient thread panicked")),
-                            )
-                            .collect()
-                    })
-                };
-                let results = results.into_iter().collect::<Result<Vec<_>>>()?;
+                // `train.threads` slices of the minibatch, their gradients merged (see optim).
+                let (mut grads, parts) = data_parallel_grads(mb.len(), self.threads, &vars, |s| {
+                    slice_grads(policy, r, c, &mb[s.clone()], &adv[s])
+                })?;
                 let n = mb.len() as f32;
-                let mut parts_iter = results.into_iter();
-                let first = parts_iter.next().expect("at least one slice");
-                self.loss_forward += first.forward_time;
-                self.optim.profile.backward += t_loss.elapsed().saturating_sub(first.forward_time);
-                let mut grads = first.grads;
-                let mut stats = first.stats.scaled(first.n as f32 / n);
-                let mut log_ratios = first.log_ratios;
-                let rest: Vec<SliceGrads> = parts_iter.collect();
-                if !rest.is_empty() {
-                    for var in &vars {
-                        let t = var.as_tensor();
-                        let Some(g0) = grads.remove(t) else { continue };
-                        let mut acc = g0.affine(first.n as f64 / n as f64, 0.0)?;
-                        for part in &rest {
-                            if let Some(g) = part.grads.get(t) {
-                                acc = (acc + g.affine(part.n as f64 / n as f64, 0.0)?)?;
-                            }
-                        }
-                        grads.insert(t, acc);
-                    }
-                    for part in &rest {
-                        stats = stats.plus(&part.stats.scaled(part.n as f32 / n));
-                        log_ratios.extend_from_slice(&part.log_ratios);
-                    }
+                let forward_time = parts[0].1.forward_time;
+                self.state.loss_forward += forward_time;
+                self.state.optim.profile.backward += t_loss.elapsed().saturating_sub(forward_time);
+                let mut stats = LossTerms::default();
+                let mut log_ratios = Vec::with_capacity(mb.len());
+                for (k, (size, part)) in parts.iter().enumerate() {
+                    let scaled = part.stats.scaled(*size as f32 / n);
+                    stats = if k == 0 { scaled } else { stats.plus(&scaled) };
+                    log_ratios.extend_from_slice(&part.log_ratios);
                 }
-                let norm = self.optim.clip_step(&mut grads, &vars, c.max_grad_norm)?;
+                let norm = self
+                    .state
+                    .optim
+                    .clip_step(&mut grads, &vars, c.max_grad_norm)?;
 
-                let kl = log_ratios.iter().map(|&l| (l.exp() - 1.0) - l).sum::<f32>() / n;
+                kl = log_ratios.iter().map(|&l| (l.exp() - 1.0) - l).sum::<f32>() / n;
                 let clip_frac = log_ratios
                     .iter()
                     .filter(|&&l| (l.exp() - 1.0).abs() > c.clip)
                     .count() as f32
                     / n;
+                #[cfg(test)]
                 if epoch == 0 && m == 0 {
                     self.first_minibatch_ratio_dev = log_ratios
                         .iter()
                         .map(|&l| (l.exp() - 1.0).abs())
                         .fold(0.0, f32::max);
                 }
+                let _ = (epoch, m);
                 sums.policy_loss += stats.policy_loss;
                 sums.value_loss += stats.value_loss;
                 sums.entropy += stats.entropy;
@@ -250,9 +216,11 @@ impl Algorithm for Ppo {
                 sums.clip_fraction += clip_frac;
                 sums.grad_norm += norm;
                 count += 1.0;
-                if c.target_kl > 0.0 && kl > c.target_kl {
-                    break 'epochs;
-                }
+            }
+            // Early stop as CleanRL's ppo.py does it: after the epoch, on the approximate KL of
+            // its last minibatch. (No shipped config sets target_kl > 0.)
+            if c.target_kl > 0.0 && kl > c.target_kl {
+                break;
             }
         }
         let mean = |x: f32| x / count.max(1.0);
@@ -273,8 +241,34 @@ impl Algorithm for Ppo {
     }
 
     fn profile(&self) -> Profile {
-        let mut p = self.rollout.profile.add(&self.optim.profile);
-        p.loss_forward = self.loss_forward;
-        p
+        self.state.profile()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Ppo;
+    use crate::algos::Algorithm;
+    use crate::config::Config;
+
+    #[test]
+    fn ppo_ratio_is_one_on_the_first_minibatch_of_the_first_epoch() {
+        let mut config = Config::default();
+        config.env.num_envs = 2;
+        config.ppo.n_steps = 64;
+        config.ppo.minibatch_size = 32;
+        config.ppo.epochs = 2;
+        let (mut policy, mut env, mut rng) = crate::train::build(&config).unwrap();
+        let mut ppo = Ppo::new(config.ppo.clone(), &policy, 2, config.env.num_envs).unwrap();
+        for _ in 0..3 {
+            let update = ppo.update(&mut env, &mut policy, &mut rng, 0.0).unwrap();
+            assert_eq!(update.env_steps, 128);
+            assert!(
+                ppo.first_minibatch_ratio_dev < 1e-5,
+                "max |ratio − 1| = {}",
+                ppo.first_minibatch_ratio_dev
+            );
+            assert!(update.stats.approx_kl >= 0.0);
+        }
     }
 }

@@ -5,11 +5,11 @@
 
 use super::gae::discounted_returns;
 use super::optim::Optim;
-use super::ppo::gather_rows;
+use super::rollout::gather_rows;
 use super::{explained_variance, Algorithm, Update, UpdateStats};
-use crate::config::{Baseline, ReinforceConfig};
+use crate::config::{Baseline, Config, ReinforceConfig};
 use crate::policy::ActorCritic;
-use crate::worlds::{EpisodeRecord, Outcome, VecEnv};
+use crate::worlds::{EpisodeRecord, VecEnv};
 use candle_core::{Device, Result, Tensor};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -19,6 +19,11 @@ pub struct Reinforce {
     cfg: ReinforceConfig,
     optim: Optim,
     obs_buf: Vec<f32>,
+}
+
+/// [`super::REGISTRY`]'s builder: `[reinforce]` of `config`.
+pub fn build(config: &Config, policy: &ActorCritic) -> Result<Box<dyn Algorithm>> {
+    Ok(Box::new(Reinforce::new(config.reinforce.clone(), policy)?))
 }
 
 impl Reinforce {
@@ -61,12 +66,16 @@ impl Algorithm for Reinforce {
             env.reset_world(i, rng.random());
         }
         let mut trajs: Vec<Trajectory> = (0..n).map(|_| Trajectory::default()).collect();
-        let mut env_actions = vec![0.0; n * w];
+        let mut env_actions = Vec::with_capacity(n * w);
         while trajs.iter().any(|t| t.record.is_none()) {
-            policy.prepare_obs(&env.obs, true, &mut self.obs_buf);
-            let out = policy.act(&self.obs_buf, false, rng)?;
-            env_actions.copy_from_slice(&out.actions);
-            policy.clip_actions(&mut env_actions);
+            let out = policy.act_env(
+                &env.obs,
+                true,
+                false,
+                rng,
+                &mut self.obs_buf,
+                &mut env_actions,
+            )?;
             env.step(&env_actions);
             for (i, t) in trajs.iter_mut().enumerate() {
                 if t.record.is_some() {
@@ -78,13 +87,11 @@ impl Algorithm for Reinforce {
                     .extend_from_slice(&out.actions[i * w..(i + 1) * w]);
                 t.rewards.push(step.reward);
                 if step.terminated || step.truncated {
-                    t.record = Some(EpisodeRecord {
-                        ret: t.rewards.iter().sum(),
-                        length: t.rewards.len() as u32,
-                        outcome: step.info.outcome.unwrap_or(Outcome::Timeout),
-                        success: step.info.success,
-                        targets: step.info.targets,
-                    });
+                    t.record = Some(EpisodeRecord::ended(
+                        t.rewards.iter().sum(),
+                        t.rewards.len() as u32,
+                        &step.info,
+                    ));
                 }
             }
         }

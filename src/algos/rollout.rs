@@ -4,9 +4,18 @@ use super::gae::gae;
 use super::Profile;
 use crate::policy::ActorCritic;
 use crate::worlds::{EpisodeRecord, VecEnv};
-use candle_core::Result;
+use candle_core::{Device, Result, Tensor};
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
+
+/// Rows `idx` of a row-major `[_, width]` buffer, as a `[idx.len(), width]` tensor.
+pub fn gather_rows(src: &[f32], width: usize, idx: &[usize]) -> Result<Tensor> {
+    let mut out = Vec::with_capacity(idx.len() * width);
+    for &i in idx {
+        out.extend_from_slice(&src[i * width..(i + 1) * width]);
+    }
+    Tensor::from_vec(out, (idx.len(), width), &Device::Cpu)
+}
 
 /// One batch of experience, laid out `[step][world]`, with advantages computed once.
 #[derive(Debug, Clone, Default)]
@@ -126,16 +135,20 @@ impl Rollout {
         self.values.clear();
         self.rewards.clear();
         self.dones.clear();
-        let mut env_actions = vec![0.0; n * w];
+        let mut env_actions = Vec::with_capacity(n * w);
         let mut final_rows = Vec::new();
         let mut final_norm = Vec::new();
         for _ in 0..n_steps {
             let t0 = Instant::now();
-            policy.prepare_obs(&env.obs, true, &mut self.scratch);
+            let out = policy.act_env(
+                &env.obs,
+                true,
+                false,
+                rng,
+                &mut self.scratch,
+                &mut env_actions,
+            )?;
             self.obs.extend_from_slice(&self.scratch);
-            let out = policy.act(&self.scratch, false, rng)?;
-            env_actions.copy_from_slice(&out.actions);
-            policy.clip_actions(&mut env_actions);
             let t1 = Instant::now();
             env.step(&env_actions);
             self.profile.policy_act += t1 - t0;

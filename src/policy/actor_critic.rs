@@ -6,7 +6,7 @@ use super::init::{orthogonal, uniform};
 use super::mlp::{Mlp, MlpSpec, Params};
 use super::obs_norm::ObsNorm;
 use crate::config::{Init, PolicySection};
-use crate::worlds::ActionSpace;
+use crate::spaces::ActionSpace;
 use candle_core::{Device, Result, Tensor, Var};
 use rand::Rng;
 use serde_json::{json, Value};
@@ -267,6 +267,26 @@ impl ActorCritic {
                 action,
             ));
         }
+        Ok(out)
+    }
+
+    /// What every caller that drives worlds does each step: normalises the raw observations
+    /// `raw` into `obs` (folding them into the running statistics when `update_norm`, training
+    /// only), acts on them, and writes the actions clipped to the action space into
+    /// `env_actions`. Returns the [`ActOut`] as sampled (unclipped, what learners store).
+    pub fn act_env(
+        &mut self,
+        raw: &[f32],
+        update_norm: bool,
+        deterministic: bool,
+        rng: &mut impl Rng,
+        obs: &mut Vec<f32>,
+        env_actions: &mut Vec<f32>,
+    ) -> Result<ActOut> {
+        self.prepare_obs(raw, update_norm, obs);
+        let out = self.act(obs, deterministic, rng)?;
+        env_actions.clone_from(&out.actions);
+        self.clip_actions(env_actions);
         Ok(out)
     }
 

@@ -1,57 +1,18 @@
 //! Worlds: one small Gymnasium-style interface, the vectorised runner, one module per world.
 
-pub mod airframe;
-pub mod landing2d;
 pub mod planar;
 pub mod quad3d;
-pub mod rotors;
-pub mod tailsitter;
-pub mod targets2d;
 mod vec_env;
+pub mod vehicles;
 pub mod waypoints3d;
 
+pub use crate::spaces::ActionSpace;
 pub use vec_env::{EpisodeRecord, VecEnv};
 
 use crate::config::{Config, EnvName};
 
 /// The most named reward terms any world reports.
 pub const MAX_REWARD_TERMS: usize = 8;
-
-/// What kind of action a world takes. Actions travel as `f32` slices of length
-/// [`ActionSpace::width`]: bits as 0/1, throttles as values, a discrete choice as its index.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ActionSpace {
-    /// `n` independent on/off switches (Bernoulli policy).
-    MultiBinary(usize),
-    /// Continuous values, each clipped to `[low[i], high[i]]` (Gaussian policy).
-    Box {
-        /// Lower bounds.
-        low: Vec<f32>,
-        /// Upper bounds.
-        high: Vec<f32>,
-    },
-    /// One of `n` choices (categorical policy).
-    Discrete(usize),
-}
-
-impl ActionSpace {
-    /// `n` continuous components, each in [−1, 1].
-    pub fn unit_box(n: usize) -> ActionSpace {
-        ActionSpace::Box {
-            low: vec![-1.0; n],
-            high: vec![1.0; n],
-        }
-    }
-
-    /// Floats per action.
-    pub fn width(&self) -> usize {
-        match self {
-            ActionSpace::MultiBinary(n) => *n,
-            ActionSpace::Box { low, .. } => low.len(),
-            ActionSpace::Discrete(_) => 1,
-        }
-    }
-}
 
 /// How an episode ended (SPEC 2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -111,6 +72,14 @@ pub struct Info {
     pub targets: u32,
 }
 
+impl Info {
+    /// How the episode ended, read on its last step: the world's outcome, or `Timeout` when it
+    /// set none.
+    pub fn end_outcome(&self) -> Outcome {
+        self.outcome.unwrap_or(Outcome::Timeout)
+    }
+}
+
 /// The result of one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Step {
@@ -136,6 +105,14 @@ pub trait World: Send {
     fn reset(&mut self, seed: u64, obs: &mut [f32]);
     /// Advances one control step with `action`, writing the next observation into `obs`.
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step;
+    /// The vehicle's position in metres, for worlds that report one (drawing flights).
+    fn position(&self) -> Option<[f32; 3]> {
+        None
+    }
+    /// The target the vehicle is flying to now, for worlds whose targets move on.
+    fn target(&self) -> Option<[f32; 3]> {
+        None
+    }
 }
 
 /// One action component as the worlds read it: clamped to [−1, 1]; missing or non-finite
@@ -150,8 +127,8 @@ pub fn clamp_action(x: Option<f32>) -> f32 {
 /// Builds one world of the kind the config names.
 pub fn make_world(config: &Config) -> Box<dyn World> {
     match config.env.name {
-        EnvName::Landing2d => Box::new(landing2d::Landing2d::new(config.landing2d.clone())),
-        EnvName::Targets2d => Box::new(targets2d::Targets2d::new(config.targets2d.clone())),
+        EnvName::Landing2d => Box::new(planar::landing2d::Landing2d::new(config.landing2d.clone())),
+        EnvName::Targets2d => Box::new(planar::targets2d::Targets2d::new(config.targets2d.clone())),
         EnvName::Hover3d => Box::new(quad3d::hover3d(&config.quad3d)),
         EnvName::Navigate3d => Box::new(quad3d::navigate3d(&config.quad3d)),
         EnvName::Mission3d => Box::new(quad3d::mission3d(&config.quad3d)),

@@ -36,6 +36,19 @@ pub struct EpisodeRecord {
     pub targets: u32,
 }
 
+impl EpisodeRecord {
+    /// The record of an episode that returned `ret` over `length` steps and ended with `last`.
+    pub fn ended(ret: f32, length: u32, last: &Info) -> EpisodeRecord {
+        EpisodeRecord {
+            ret,
+            length,
+            outcome: last.end_outcome(),
+            success: last.success,
+            targets: last.targets,
+        }
+    }
+}
+
 /// A batch of worlds of one kind.
 pub struct VecEnv {
     worlds: Vec<Box<dyn World>>,
@@ -156,13 +169,11 @@ impl VecEnv {
             if step.terminated || step.truncated {
                 let row = i * d..(i + 1) * d;
                 self.final_obs[row.clone()].copy_from_slice(&self.obs[row.clone()]);
-                self.finished.push(EpisodeRecord {
-                    ret: self.returns[i],
-                    length: self.lengths[i],
-                    outcome: step.info.outcome.unwrap_or(Outcome::Timeout),
-                    success: step.info.success,
-                    targets: step.info.targets,
-                });
+                self.finished.push(EpisodeRecord::ended(
+                    self.returns[i],
+                    self.lengths[i],
+                    &step.info,
+                ));
                 self.returns[i] = 0.0;
                 self.lengths[i] = 0;
                 let s = self.rng.random::<u64>();

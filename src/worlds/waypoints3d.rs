@@ -23,8 +23,8 @@
 //!
 //! [`Waypoints3dReward`]: crate::config::Waypoints3dReward
 
-use super::airframe::{ground_scene, in_contact};
-pub use super::airframe::{make_airframe, Airframe, QuadAirframe};
+use super::vehicles::airframe::{make_airframe, Airframe};
+use super::vehicles::scene::{ground_scene, in_contact};
 use super::{clamp_action, ActionSpace, Info, Outcome, Step, World};
 use crate::config::{Config, Waypoints3dConfig};
 use rand::{Rng, SeedableRng};
@@ -193,6 +193,14 @@ impl Waypoints3d {
 }
 
 impl World for Waypoints3d {
+    fn position(&self) -> Option<[f32; 3]> {
+        Some(Waypoints3d::position(self).to_array())
+    }
+
+    fn target(&self) -> Option<[f32; 3]> {
+        Some(Waypoints3d::target(self).to_array())
+    }
+
     fn obs_dim(&self) -> usize {
         BASE_OBS_DIM + self.airframe.rotor_count()
     }
@@ -279,47 +287,4 @@ impl World for Waypoints3d {
             info,
         }
     }
-}
-
-/// Flies `policy` (deterministic) in `world` from each seed and records every flight: positions
-/// at each control step and the targets it flew to (the one it was heading for at the end last).
-pub fn record_flights(
-    world: &mut Waypoints3d,
-    policy: &mut crate::policy::ActorCritic,
-    seeds: &[u64],
-) -> candle_core::Result<Vec<crate::plot::Flight>> {
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let mut raw = vec![0.0; world.obs_dim()];
-    let mut obs = Vec::new();
-    let mut flights = Vec::new();
-    for (i, &seed) in seeds.iter().enumerate() {
-        world.reset(seed, &mut raw);
-        let mut points = vec![world.position().to_array()];
-        let mut targets = vec![world.target().to_array()];
-        loop {
-            policy.prepare_obs(&raw, false, &mut obs);
-            let mut act = policy.act(&obs, true, &mut rng)?.actions;
-            policy.clip_actions(&mut act);
-            let step = world.step(&act, &mut raw);
-            points.push(world.position().to_array());
-            if step.info.terms[2] > 0.0 {
-                targets.push(world.target().to_array());
-            }
-            if step.terminated || step.truncated {
-                let outcome = step.info.outcome.unwrap_or(Outcome::Timeout);
-                flights.push(crate::plot::Flight {
-                    label: format!(
-                        "episode {i}: {} targets, {}",
-                        world.picked(),
-                        outcome.as_str()
-                    ),
-                    points,
-                    success: step.info.success,
-                    targets,
-                });
-                break;
-            }
-        }
-    }
-    Ok(flights)
 }

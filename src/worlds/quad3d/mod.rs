@@ -48,7 +48,8 @@ pub use hover::hover3d;
 pub use mission::mission3d;
 pub use navigate::navigate3d;
 
-use super::airframe::in_contact;
+use super::vehicles::quadrotor::{QuadState, Quadrotor};
+use super::vehicles::scene::{ground_scene, in_contact};
 use super::{ActionSpace, Info, Outcome, Step, World};
 use crate::config::{Obstacle, Quad3dConfig};
 use rand::SeedableRng;
@@ -81,146 +82,6 @@ pub fn ray_directions() -> [Vector; NUM_RAYS] {
     d[8] = Vector::Z;
     d[9] = -Vector::Z;
     d
-}
-
-/// The vehicle: constants, the command-to-RPM map and the rotor state. Owns no physics; it acts
-/// on a rapier body, so other worlds (waypoints, other airframes) can reuse it.
-#[derive(Debug, Clone)]
-pub struct Quadrotor {
-    cfg: Quad3dConfig,
-    /// Current rotor speeds, RPM.
-    pub rpm: [f32; 4],
-}
-
-impl Quadrotor {
-    /// A vehicle with the constants of `cfg`, rotors at hover speed.
-    pub fn new(cfg: Quad3dConfig) -> Quadrotor {
-        let mut q = Quadrotor { cfg, rpm: [0.0; 4] };
-        q.rpm = [q.hover_rpm(); 4];
-        q
-    }
-
-    /// The constants.
-    pub fn config(&self) -> &Quad3dConfig {
-        &self.cfg
-    }
-
-    /// RPM at which the four rotors together carry the weight.
-    pub fn hover_rpm(&self) -> f32 {
-        (self.cfg.mass * self.cfg.gravity / (4.0 * self.cfg.kf)).sqrt()
-    }
-
-    /// Highest RPM: total thrust = thrust-to-weight × weight.
-    pub fn max_rpm(&self) -> f32 {
-        self.hover_rpm() * self.cfg.thrust_to_weight.sqrt()
-    }
-
-    /// The RPM a command a ∈ [−1, 1] asks for (see the module docs).
-    pub fn command_to_rpm(&self, a: f32) -> f32 {
-        let a = super::clamp_action(Some(a));
-        (self.hover_rpm() * (1.0 + self.cfg.motor_range * a)).clamp(0.0, self.max_rpm())
-    }
-
-    /// The rotor commands the rotors can follow over the next control step: unchanged with
-    /// `instant` rotors, each within `rotor_rate_limit` × hover RPM of its current speed with
-    /// `rate_limited` ones.
-    pub fn limit_commands(&self, rpm_cmd: [f32; 4]) -> [f32; 4] {
-        let max_change = self.cfg.rotor_rate_limit * self.hover_rpm();
-        let mut out = rpm_cmd;
-        for (o, &w) in out.iter_mut().zip(&self.rpm) {
-            *o = super::rotors::next_speed(self.cfg.rotor_response, w, *o, max_change);
-        }
-        out
-    }
-
-    /// Rotor positions in the body frame, in motor order.
-    pub fn rotor_positions(&self) -> [Vector; 4] {
-        let d = self.cfg.arm / std::f32::consts::SQRT_2;
-        [
-            Vector::new(d, d, 0.0),
-            Vector::new(d, -d, 0.0),
-            Vector::new(-d, -d, 0.0),
-            Vector::new(-d, d, 0.0),
-        ]
-    }
-
-    /// Sign of each rotor's yaw reaction torque about body +z.
-    pub const YAW_SIGNS: [f32; 4] = [1.0, -1.0, 1.0, -1.0];
-
-    /// A dynamic body at `position` with orientation `rotation`, at rest, and its collision box.
-    pub fn build(&self, position: Vector, rotation: Rotation) -> (RigidBody, Collider) {
-        let c = &self.cfg;
-        super::airframe::vehicle_body(position, rotation, c.mass, c.inertia, c.body_half)
-    }
-
-    /// Moves the rotors towards the commanded RPM over one physics step of `dt` seconds (at once
-    /// without motor lag), then writes thrust, yaw torque and drag onto `body`, replacing the
-    /// forces of the previous step.
-    pub fn apply(&mut self, body: &mut RigidBody, rpm_cmd: [f32; 4], dt: f32) {
-        let alpha = if self.cfg.motor_tau > 0.0 {
-            1.0 - (-dt / self.cfg.motor_tau).exp()
-        } else {
-            1.0
-        };
-        for (w, cmd) in self.rpm.iter_mut().zip(rpm_cmd) {
-            *w += alpha * (cmd - *w);
-        }
-        let rot = *body.rotation();
-        let pos = body.translation();
-        let up = rot * Vector::Z;
-        body.reset_forces(false);
-        body.reset_torques(false);
-        let mut yaw = 0.0;
-        for (i, r) in self.rotor_positions().iter().enumerate() {
-            let w2 = self.rpm[i] * self.rpm[i];
-            body.add_force_at_point(up * (self.cfg.kf * w2), pos + rot * *r, false);
-            yaw += Self::YAW_SIGNS[i] * self.cfg.km * w2;
-        }
-        body.add_torque(up * yaw, false);
-        let d = self.cfg.drag;
-        if d.iter().any(|&k| k > 0.0) {
-            let v_body = rot.inverse() * body.linvel();
-            let f_body = Vector::new(-d[0] * v_body.x, -d[1] * v_body.y, -d[2] * v_body.z);
-            body.add_force(rot * f_body, false);
-        }
-    }
-}
-
-/// The drone's kinematic state, read from rapier.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct QuadState {
-    /// Centre, world frame, m.
-    pub position: Vector,
-    /// Orientation body → world.
-    pub rotation: Rotation,
-    /// Linear velocity, world frame, m/s.
-    pub velocity: Vector,
-    /// Angular velocity, world frame, rad/s.
-    pub angvel_world: Vector,
-}
-
-impl QuadState {
-    /// Angular velocity in the body frame, rad/s.
-    pub fn angvel_body(&self) -> Vector {
-        self.rotation.inverse() * self.angvel_world
-    }
-
-    /// Angle between the body's up axis and world up, rad.
-    pub fn tilt(&self) -> f32 {
-        (self.rotation * Vector::Z).z.clamp(-1.0, 1.0).acos()
-    }
-
-    /// (roll, pitch, yaw), ZYX Euler angles, rad.
-    pub fn euler(&self) -> (f32, f32, f32) {
-        let x = self.rotation * Vector::X;
-        let y = self.rotation * Vector::Y;
-        let z = self.rotation * Vector::Z;
-        // R = [x y z] columns: R20 = x.z, R21 = y.z, R22 = z.z, R10 = x.y, R00 = x.x.
-        let roll = y.z.atan2(z.z);
-        let pitch = (-x.z).clamp(-1.0, 1.0).asin();
-        let yaw = x.y.atan2(x.x);
-        (roll, pitch, yaw)
-    }
 }
 
 /// One rapier scene: ground, static obstacles and the quadrotor. Rebuilt on every reset so that
@@ -277,7 +138,7 @@ impl QuadSim {
         let vehicle = Quadrotor::new(cfg.clone());
         let (body, collider) = vehicle.build(position, rotation);
         let (mut physics, drone, drone_collider, ground) =
-            super::airframe::ground_scene(cfg.gravity, cfg.physics_hz, body, collider);
+            ground_scene(cfg.gravity, cfg.physics_hz, body, collider);
         let obstacles = obstacles
             .iter()
             .map(|o| physics.insert_collider(obstacle_collider(o), None))
@@ -625,6 +486,10 @@ impl Quad3d {
 }
 
 impl World for Quad3d {
+    fn position(&self) -> Option<[f32; 3]> {
+        Some(self.sim.state().position.to_array())
+    }
+
     fn obs_dim(&self) -> usize {
         BASE_OBS_DIM
             + if self.task.rays { NUM_RAYS } else { 0 }
@@ -698,130 +563,16 @@ impl World for Quad3d {
     }
 }
 
-/// A recorded flight: positions at every control step, and how it ended.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Trajectory {
-    /// The episode's seed.
-    pub seed: u64,
-    /// Drone positions, m, from the start.
-    pub points: Vec<[f32; 3]>,
-    /// How it ended.
-    pub outcome: Outcome,
-    /// Whether it counts as a success.
-    pub success: bool,
-}
-
-/// Flies `policy` (deterministic) in `world` from each seed and records the positions.
-pub fn record_trajectories(
-    world: &mut Quad3d,
-    policy: &mut crate::policy::ActorCritic,
-    seeds: &[u64],
-) -> candle_core::Result<Vec<Trajectory>> {
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let mut raw = vec![0.0; world.obs_dim()];
-    let mut obs = Vec::new();
-    let mut out = Vec::new();
-    for &seed in seeds {
-        world.reset(seed, &mut raw);
-        let mut points = vec![world.sim.state().position.to_array()];
-        loop {
-            policy.prepare_obs(&raw, false, &mut obs);
-            let mut act = policy.act(&obs, true, &mut rng)?.actions;
-            policy.clip_actions(&mut act);
-            let step = world.step(&act, &mut raw);
-            points.push(world.sim.state().position.to_array());
-            if step.terminated || step.truncated {
-                out.push(Trajectory {
-                    seed,
-                    points,
-                    outcome: step.info.outcome.unwrap_or(Outcome::Timeout),
-                    success: step.info.success,
-                });
-                break;
-            }
+impl Quad3d {
+    /// The quadrotor task `config` names, or `None` for other worlds.
+    pub fn from_config(config: &crate::config::Config) -> Option<Quad3d> {
+        use crate::config::EnvName;
+        let c = &config.quad3d;
+        match config.env.name {
+            EnvName::Hover3d => Some(hover3d(c)),
+            EnvName::Navigate3d => Some(navigate3d(c)),
+            EnvName::Mission3d => Some(mission3d(c)),
+            _ => None,
         }
-    }
-    Ok(out)
-}
-
-/// Outlines of an obstacle in the x–y (top) and x–z (side) views, for plots.
-pub fn obstacle_outline(o: &Obstacle) -> crate::plot::Outline {
-    let circle = |cx: f32, cy: f32, r: f32| -> Vec<(f64, f64)> {
-        (0..40)
-            .map(|i| {
-                let a = i as f32 / 40.0 * std::f32::consts::TAU;
-                ((cx + r * a.cos()) as f64, (cy + r * a.sin()) as f64)
-            })
-            .collect()
-    };
-    let rect = |cx: f32, cy: f32, hx: f32, hy: f32| -> Vec<(f64, f64)> {
-        [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
-            .iter()
-            .map(|(sx, sy)| ((cx + sx * hx) as f64, (cy + sy * hy) as f64))
-            .collect()
-    };
-    let c = o.centre();
-    let (xy, xz) = match *o {
-        Obstacle::Box {
-            half_extents: h, ..
-        } => (rect(c[0], c[1], h[0], h[1]), rect(c[0], c[2], h[0], h[2])),
-        Obstacle::Sphere { radius, .. } => (circle(c[0], c[1], radius), circle(c[0], c[2], radius)),
-        Obstacle::Cylinder {
-            radius,
-            half_height,
-            ..
-        } => (
-            circle(c[0], c[1], radius),
-            rect(c[0], c[2], radius, half_height),
-        ),
-        Obstacle::Capsule {
-            radius,
-            half_height,
-            ..
-        } => (
-            circle(c[0], c[1], radius),
-            rect(c[0], c[2], radius, half_height + radius),
-        ),
-    };
-    crate::plot::Outline { xy, xz }
-}
-
-/// Draws `trajectories` flown in `world` to an SVG: x–y and x–z views with its obstacles and
-/// final target.
-pub fn draw_trajectories(
-    path: &std::path::Path,
-    title: &str,
-    world: &Quad3d,
-    trajectories: &[Trajectory],
-) -> Result<(), String> {
-    let flights: Vec<crate::plot::Flight> = trajectories
-        .iter()
-        .enumerate()
-        .map(|(i, t)| crate::plot::Flight {
-            label: format!("episode {i}: {}", t.outcome.as_str()),
-            points: t.points.clone(),
-            success: t.success,
-            targets: Vec::new(),
-        })
-        .collect();
-    let outlines: Vec<_> = world.task.obstacles.iter().map(obstacle_outline).collect();
-    let target = world
-        .task
-        .goals
-        .last()
-        .expect("a task has a goal")
-        .to_array();
-    crate::plot::trajectories(path, title, &flights, &outlines, &[target])
-}
-
-/// A quadrotor world of the kind `config` names, or `None` for other worlds.
-pub fn make_quad3d(config: &crate::config::Config) -> Option<Quad3d> {
-    use crate::config::EnvName;
-    let c = &config.quad3d;
-    match config.env.name {
-        EnvName::Hover3d => Some(hover3d(c)),
-        EnvName::Navigate3d => Some(navigate3d(c)),
-        EnvName::Mission3d => Some(mission3d(c)),
-        _ => None,
     }
 }

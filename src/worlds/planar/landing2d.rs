@@ -6,8 +6,8 @@
 //! episode ends at the first contact with either, as a landing when the drone touches down on the
 //! platform's top gently and upright, as a crash otherwise.
 
-use super::{ActionSpace, Info, Outcome, Step, World};
 use crate::config::{Landing2dConfig, LandingActions, LandingReward};
+use crate::worlds::{ActionSpace, Info, Outcome, Step, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rapier2d::prelude::*;
@@ -44,7 +44,7 @@ const TERMS_SEED: &[&str] = &[
     "timeout",
 ];
 
-pub use super::planar::DroneState;
+pub use super::DroneState;
 
 /// One `landing2d` world.
 pub struct Landing2d {
@@ -106,7 +106,7 @@ impl Landing2d {
 
     /// Sets the drone's velocity and tilt (for tests).
     pub fn set_motion(&mut self, vx: f32, vy: f32, angle: f32, angvel: f32) {
-        super::planar::set_motion(&mut self.physics.bodies[self.drone], vx, vy, angle, angvel);
+        super::set_motion(&mut self.physics.bodies[self.drone], vx, vy, angle, angvel);
         self.potential = self.potential_of(&self.state());
     }
 

@@ -19,8 +19,8 @@
 //! a target is reached, −50 (and the end) when d > 9 m, otherwise 10 − d. Success
 //! ([`Outcome::Reached`]) is reaching every target; [`Info::targets`] counts targets reached.
 
-use super::{ActionSpace, Info, Outcome, Step, World};
 use crate::config::{Targets2dConfig, TargetsActions};
+use crate::worlds::{ActionSpace, Info, Outcome, Step, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rapier2d::prelude::*;
@@ -43,7 +43,7 @@ pub const OBS_ANGVEL_SCALE: f32 = 10.0;
 
 const TERMS: &[&str] = &["distance", "reached", "failure"];
 
-pub use super::planar::DroneState;
+pub use super::DroneState;
 
 /// The (left, right) throttles of discrete action `index` (left = index / 5, right = index % 5).
 pub fn discrete_throttles(index: usize) -> (f32, f32) {
@@ -113,7 +113,7 @@ impl Targets2d {
 
     /// Sets the drone's velocity and tilt (for tests).
     pub fn set_motion(&mut self, vx: f32, vy: f32, angle: f32, angvel: f32) {
-        super::planar::set_motion(&mut self.physics.bodies[self.drone], vx, vy, angle, angvel);
+        super::set_motion(&mut self.physics.bodies[self.drone], vx, vy, angle, angvel);
     }
 
     /// The drone's current state.

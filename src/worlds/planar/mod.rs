@@ -1,4 +1,8 @@
-//! What the 2D worlds share: the kinematic state of a planar drone read from rapier2d.
+//! The 2D worlds, [`landing2d`] and [`targets2d`], and what they share: the kinematic state of a
+//! planar drone read from rapier2d and the way a spawn sets its motion.
+
+pub mod landing2d;
+pub mod targets2d;
 
 use rapier2d::prelude::{RigidBody, Rot2, Vec2};
 

@@ -17,7 +17,7 @@
 use crate::checkpoint::{action_json, read, write_atomic, CheckpointError, TABLE_FORMAT};
 use crate::config::{Config, EnvName, McConfig, Targets2dConfig, TargetsActions};
 use crate::eval::{eval_episode_seed, summarise, EpisodeResult, EvalOptions, EvalReport};
-use crate::worlds::targets2d::{Targets2d, LEVELS, NUM_ACTIONS, OBS_DIM};
+use crate::worlds::planar::targets2d::{Targets2d, LEVELS, NUM_ACTIONS, OBS_DIM};
 use crate::worlds::{ActionSpace, Outcome, World};
 use candle_core::{Device, Tensor};
 use rand::{Rng, SeedableRng};
@@ -197,7 +197,7 @@ impl McLearner {
             ret,
             length,
             targets: last.info.targets,
-            outcome: last.info.outcome.unwrap_or(Outcome::Timeout),
+            outcome: last.info.end_outcome(),
             epsilon: played,
         }
     }
@@ -235,14 +235,7 @@ pub fn run_table_episodes(
                 break step;
             }
         };
-        results.push(EpisodeResult {
-            seed,
-            ret,
-            length,
-            outcome: last.info.outcome.unwrap_or(Outcome::Timeout),
-            success: last.info.success,
-            targets: last.info.targets,
-        });
+        results.push(EpisodeResult::ended(seed, ret, length, &last.info));
     }
     results.sort_by_key(|r| r.seed);
     results

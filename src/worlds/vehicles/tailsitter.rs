@@ -52,8 +52,8 @@
 //! force in the wash (up to 0.3 × weight with both fully deflected). The model still lets it tip
 //! over into wing-borne flight; a larger arena or a speed target would exercise that.
 
+use super::rotors::next_speed;
 use crate::config::TailsitterConfig;
-use crate::worlds::rotors::next_speed;
 use rapier3d::prelude::*;
 
 /// Force and torque on the body, both in the body frame, torque about the centre of mass.
@@ -126,7 +126,7 @@ impl Tailsitter {
     /// rotor, left elevon, right elevon; each clamped to [−1, 1], non-finite read as 0), with
     /// the rotor response applied.
     pub fn command(&mut self, action: &[f32]) {
-        let a = |i: usize| super::clamp_action(action.get(i).copied());
+        let a = |i: usize| crate::worlds::clamp_action(action.get(i).copied());
         let max_change = self.cfg.rotor_rate_limit * self.hover_rpm();
         for i in 0..2 {
             let target = self.command_to_rpm(a(i));
@@ -138,7 +138,7 @@ impl Tailsitter {
     /// The rapier body at `position` with orientation `rotation`, at rest, and its collider.
     pub fn build(&self, position: Vector, rotation: Rotation) -> (RigidBody, Collider) {
         let c = &self.cfg;
-        super::airframe::vehicle_body(position, rotation, c.mass, c.inertia, c.body_half)
+        super::scene::vehicle_body(position, rotation, c.mass, c.inertia, c.body_half)
     }
 
     /// Force and torque of rotors, elevons, wing and damping, for body-frame velocity `v` (m/s)

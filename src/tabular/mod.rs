@@ -2,12 +2,14 @@
 //! seed 003's Figure 1 (10 runs × 10,000 episodes, rolling mean over 500 ± one standard deviation
 //! across runs) and Figure 2 (one-at-a-time sweeps of γ, ε-decay and α).
 
-use crate::algos::mc::{evaluate_table, save_table, McEpisode, McLearner};
+pub mod mc;
+
 use crate::config::{Config, EnvName};
 use crate::eval::{EvalOptions, EvalReport};
-use crate::plot::{draw_panels, Line, Panel};
-use crate::train::{TrainOptions, TrainReport};
+use crate::run_dir::{prepare_run_dir, TrainOptions, TrainReport};
+use crate::viz::{draw_panels, Line, Panel};
 use anyhow::{bail, Context, Result};
+use mc::{evaluate_table, save_table, McEpisode, McLearner};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -16,7 +18,7 @@ use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 /// The base config of `mc-study` when it gets no `--config`: `configs/targets2d-mc.toml`.
-pub const MC_DEFAULT: &str = include_str!("../configs/targets2d-mc.toml");
+pub const MC_DEFAULT: &str = include_str!("../../configs/targets2d-mc.toml");
 
 /// Window of the rolling mean in the paper's figures, episodes.
 pub const ROLLING_WINDOW: usize = 500;
@@ -64,7 +66,7 @@ fn check_world(config: &Config) -> Result<()> {
 /// have no periodic evaluation) and `curves.svg` to the run directory.
 pub fn train_mc(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
     check_world(config)?;
-    let run_dir = crate::train::prepare_run_dir(config, opts)?;
+    let run_dir = prepare_run_dir(config, opts)?;
     let csv_path = run_dir.join("episodes.csv");
     let csv_err = || format!("{}: cannot write episodes.csv", run_dir.display());
     let mut csv = std::io::BufWriter::new(std::fs::File::create(&csv_path).with_context(csv_err)?);
@@ -163,8 +165,7 @@ pub fn train_mc(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
         panel("ε", line(&eps, 1)),
     ];
     let title = format!("targets2d / mc / seed {}", config.train.seed);
-    draw_panels(&run_dir.join("curves.svg"), &title, &panels, 3)
-        .map_err(|e| anyhow::anyhow!("{}: cannot draw curves.svg: {e}", run_dir.display()))?;
+    draw_panels(&run_dir.join("curves.svg"), &title, &panels, 3)?;
     Ok(TrainReport {
         run_dir,
         env_steps: learner.env_steps,
@@ -439,14 +440,13 @@ pub fn mc_study(base: &Config, opts: &StudyOptions) -> Result<Vec<SummaryRow>> {
         x_label: "episode".to_string(),
         lines: vec![line],
     };
-    crate::plot::draw_panels_sized(
+    crate::viz::draw_panels_sized(
         &fig1,
         "targets2d: first-visit Monte Carlo control (seed 003, Figure 1)",
         &[panel],
         1,
         (900, 520),
-    )
-    .map_err(|e| anyhow::anyhow!("{}: {e}", fig1.display()))?;
+    )?;
     let curves: Vec<Vec<f64>> = fig1_runs
         .iter()
         .map(|r| rolling_mean(&r.returns, ROLLING_WINDOW))
@@ -487,8 +487,7 @@ pub fn mc_study(base: &Config, opts: &StudyOptions) -> Result<Vec<SummaryRow>> {
         "targets2d: Monte Carlo sweeps, cumulative reward (rolling mean 500) (seed 003, Figure 2)",
         &panels,
         3,
-    )
-    .map_err(|e| anyhow::anyhow!("{}: {e}", fig2.display()))?;
+    )?;
 
     let mut csv = String::from(
         "figure,gamma,epsilon_decay,alpha,runs,final_mean,final_std,converged_episode,train_targets,eval_targets,eval_at_least_one,eval_success,env_steps\n",

@@ -1,0 +1,79 @@
+//! `[train]`: algorithm, seed, budget, evaluation and output. Defaults are named here.
+
+use super::Checker;
+use serde::{Deserialize, Serialize};
+
+/// Which learning algorithm to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AlgoName {
+    /// Monte Carlo policy gradient over complete episodes (SPEC 4, seed 000).
+    Reinforce,
+    /// Synchronous advantage actor-critic.
+    A2c,
+    /// Proximal policy optimisation with a clipped ratio.
+    Ppo,
+    /// Tabular first-visit Monte Carlo control with ε-greedy exploration (SPEC 4, seed 003).
+    Mc,
+}
+
+impl AlgoName {
+    /// The name used in configs, checkpoints and on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AlgoName::Reinforce => "reinforce",
+            AlgoName::A2c => "a2c",
+            AlgoName::Ppo => "ppo",
+            AlgoName::Mc => "mc",
+        }
+    }
+
+    /// Whether the algorithm is tabular (no network): `mc`.
+    pub fn is_tabular(self) -> bool {
+        self == AlgoName::Mc
+    }
+}
+
+/// `[train]`: algorithm, seed, budget, evaluation and output.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainSection {
+    /// The learning algorithm.
+    pub algo: AlgoName,
+    /// Seed of every random draw in the run (weights, actions, shuffles, spawns).
+    pub seed: u64,
+    /// Stop after this many environment steps (summed over worlds).
+    pub total_steps: u64,
+    /// Evaluate the deterministic policy every this many env steps (0 = only at the end).
+    pub eval_every: u64,
+    /// Episodes per periodic evaluation (held-out seeds).
+    pub eval_episodes: usize,
+    /// Parent folder of run directories.
+    pub run_root: String,
+    /// Threads that compute each PPO minibatch's gradient data-parallel (sweeps run each run on
+    /// one). Part of a run's identity: it changes the order of float sums.
+    pub threads: usize,
+}
+
+impl Default for TrainSection {
+    fn default() -> Self {
+        TrainSection {
+            algo: AlgoName::Ppo,
+            seed: 1,
+            total_steps: 1_000_000,
+            eval_every: 250_000,
+            eval_episodes: 100,
+            run_root: "checkpoints".to_string(),
+            threads: 2,
+        }
+    }
+}
+
+impl TrainSection {
+    /// Checks `[train]`'s ranges into `c`.
+    pub(super) fn validate(&self, c: &mut Checker) {
+        c.at_least("train.total_steps", self.total_steps as usize, 1);
+        c.at_least("train.eval_episodes", self.eval_episodes, 1);
+        c.at_least("train.threads", self.threads, 1);
+    }
+}

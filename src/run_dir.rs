@@ -1,0 +1,67 @@
+//! The run directory both training paths write (the network loop in [`crate::train`] and the
+//! tabular one in [`crate::tabular`]): how a run is asked for, where it goes, what it reports.
+
+use crate::config::Config;
+use crate::eval::EvalReport;
+use crate::metrics::MetricsRow;
+use anyhow::{Context, Result};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64};
+use std::sync::Arc;
+
+/// How to run `train` beyond what the config says.
+#[derive(Debug, Clone, Default)]
+pub struct TrainOptions {
+    /// Run directory; default `<train.run_root>/<env>-<algo>-s<seed>`.
+    pub run_dir: Option<PathBuf>,
+    /// Continue from this checkpoint's weights, normaliser and step count.
+    pub resume: Option<PathBuf>,
+    /// Show a progress bar.
+    pub progress: bool,
+    /// Set from outside (Ctrl-C) to stop after the current update; the run still saves.
+    pub stop: Option<Arc<AtomicBool>>,
+    /// Incremented by the env steps of each update (a sweep's overall progress bar).
+    pub step_counter: Option<Arc<AtomicU64>>,
+}
+
+/// What a finished run produced.
+#[derive(Debug, Clone)]
+pub struct TrainReport {
+    /// The run directory.
+    pub run_dir: PathBuf,
+    /// Env steps trained.
+    pub env_steps: u64,
+    /// Wall-clock seconds of the training loop.
+    pub wall_s: f64,
+    /// Whether Ctrl-C stopped the run early.
+    pub interrupted: bool,
+    /// Held-out evaluation of the final policy.
+    pub final_eval: EvalReport,
+    /// Best held-out success rate seen (its policy is `best.safetensors`).
+    pub best_success_rate: f64,
+    /// The per-update metrics.
+    pub rows: Vec<MetricsRow>,
+}
+
+/// Default run directory name: `<world label>-<algo>-s<seed>` under `train.run_root`.
+pub fn default_run_dir(config: &Config) -> PathBuf {
+    Path::new(&config.train.run_root).join(format!(
+        "{}-{}-s{}",
+        config.world_label(),
+        config.train.algo.as_str(),
+        config.train.seed
+    ))
+}
+
+/// Creates the run directory (`--run-dir` or the default) and writes the resolved config into it.
+pub fn prepare_run_dir(config: &Config, opts: &TrainOptions) -> Result<PathBuf> {
+    let run_dir = opts
+        .run_dir
+        .clone()
+        .unwrap_or_else(|| default_run_dir(config));
+    std::fs::create_dir_all(&run_dir)
+        .with_context(|| format!("{}: cannot create run directory", run_dir.display()))?;
+    std::fs::write(run_dir.join("config.toml"), config.to_toml())
+        .with_context(|| format!("{}: cannot write config.toml", run_dir.display()))?;
+    Ok(run_dir)
+}
