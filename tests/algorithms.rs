@@ -4,9 +4,7 @@
 use candle_core::{Device, Tensor, Var};
 use flightschool::algos::gae::{discounted_returns, gae};
 use flightschool::algos::optim::{clip_grad_norm, grad_norm};
-use flightschool::algos::ppo::Ppo;
-use flightschool::algos::Algorithm;
-use flightschool::config::{Config, PolicySection};
+use flightschool::config::PolicySection;
 use flightschool::policy::distributions::{log_prob_entropy, sample_row, DistKind};
 use flightschool::policy::ActorCritic;
 use flightschool::worlds::ActionSpace;

@@ -166,6 +166,8 @@ impl Algorithm for Ppo {
         let mut sums = UpdateStats::default();
         let mut count = 0.0f32;
         let policy: &ActorCritic = policy;
+        // `epoch` and `m` feed the unit tests' first-minibatch probe only.
+        #[cfg_attr(not(test), allow(unused_variables))]
         for epoch in 0..c.epochs {
             idx.shuffle(rng);
             let mut kl = 0.0;
@@ -208,7 +210,6 @@ impl Algorithm for Ppo {
                         .map(|&l| (l.exp() - 1.0).abs())
                         .fold(0.0, f32::max);
                 }
-                let _ = (epoch, m);
                 sums.policy_loss += stats.policy_loss;
                 sums.value_loss += stats.value_loss;
                 sums.entropy += stats.entropy;
@@ -250,6 +251,10 @@ mod tests {
     use super::Ppo;
     use crate::algos::Algorithm;
     use crate::config::Config;
+    use crate::policy::ActorCritic;
+    use crate::worlds::{make_world, VecEnv};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     #[test]
     fn ppo_ratio_is_one_on_the_first_minibatch_of_the_first_epoch() {
@@ -258,7 +263,14 @@ mod tests {
         config.ppo.n_steps = 64;
         config.ppo.minibatch_size = 32;
         config.ppo.epochs = 2;
-        let (mut policy, mut env, mut rng) = crate::train::build(&config).unwrap();
+        // As `train::build` seeds a run (algos sit below train).
+        let mut rng = ChaCha8Rng::seed_from_u64(config.train.seed);
+        let worlds = (0..config.env.num_envs)
+            .map(|_| make_world(&config))
+            .collect();
+        let mut env = VecEnv::new(worlds, rng.random());
+        let mut policy =
+            ActorCritic::new(&config.policy, env.obs_dim(), env.action_space(), &mut rng).unwrap();
         let mut ppo = Ppo::new(config.ppo.clone(), &policy, 2, config.env.num_envs).unwrap();
         for _ in 0..3 {
             let update = ppo.update(&mut env, &mut policy, &mut rng, 0.0).unwrap();
