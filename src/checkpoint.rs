@@ -1,4 +1,4 @@
-//! Checkpoints: one safetensors file per saved policy (SPEC 5), F32 tensors named like a
+//! Checkpoints: one safetensors file per saved policy, F32 tensors named like a
 //! PyTorch state dict, with string metadata that lets another tool rebuild the forward pass.
 //! Written to a temporary file and renamed, so a crash never leaves a torn file.
 

@@ -34,7 +34,8 @@ pub enum Command {
     Bench(BenchArgs),
     /// Run a grid of configs × settings × seeds in parallel and summarise it.
     Sweep(SweepArgs),
-    /// Reproduce seed 003's Monte Carlo study on targets2d (Figures 1 and 2, with a summary).
+    /// Reproduce the Monte Carlo study of "Using Monte-Carlo Reinforcement Learning to Train a Drone
+    /// Simulation within a 2D PyGame Environment" on targets2d (Figures 1 and 2, with a summary).
     McStudy(McStudyArgs),
 }
 

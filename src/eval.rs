@@ -70,7 +70,7 @@ fn outcome_name<S: serde::Serializer>(o: &Outcome, s: S) -> std::result::Result<
     s.serialize_str(o.as_str())
 }
 
-/// The evaluation summary (SPEC 6's JSON).
+/// The evaluation summary (`eval --json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct EvalReport {
     /// Episodes run.
@@ -200,7 +200,7 @@ pub fn run_episodes_with(
     Ok(results)
 }
 
-/// Summarises episodes into the SPEC 6 report.
+/// Summarises episodes into the `eval` report.
 pub fn summarise(results: &[EpisodeResult], opts: &EvalOptions) -> EvalReport {
     let n = results.len().max(1) as f64;
     let mean_return = results.iter().map(|r| r.ret as f64).sum::<f64>() / n;

@@ -8,7 +8,7 @@ use std::collections::VecDeque;
 use std::io::Write;
 use std::path::Path;
 
-/// What one update learned and measured (the SPEC 4 per-update metrics that are not episode
+/// What one update learned and measured (the per-update metrics that are not episode
 /// statistics).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct UpdateStats {
@@ -33,7 +33,7 @@ pub struct UpdateStats {
 /// Episodes the rolling statistics average over (as Stable-Baselines3's `ep_info_buffer`).
 pub const EPISODE_WINDOW: usize = 100;
 
-/// One line of `metrics.csv`: the SPEC 4 per-update metrics.
+/// One line of `metrics.csv`: the per-update metrics.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct MetricsRow {
     /// Env steps so far.

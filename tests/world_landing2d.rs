@@ -1,4 +1,4 @@
-//! Physics and rules of `landing2d` (SPEC 2.1): calibration, fuel, landing and failure
+//! Physics and rules of `landing2d`: calibration, fuel, landing and failure
 //! outcomes, the solid platform, reward bookkeeping and determinism.
 
 use flightschool::config::{Landing2dConfig, LandingReward};

@@ -1,4 +1,4 @@
-//! Physics and rules of the quadrotor worlds (SPEC 2.3): hover calibration, free fall, the
+//! Physics and rules of the quadrotor worlds: hover calibration, free fall, the
 //! documented roll / pitch / yaw directions, motor lag, obstacle collisions, range readings,
 //! reward bookkeeping, success and determinism.
 

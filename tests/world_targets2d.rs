@@ -1,4 +1,4 @@
-//! Physics and rules of `targets2d` (SPEC 2.2): hover, turning direction and rate, the target
+//! Physics and rules of `targets2d`: hover, turning direction and rate, the target
 //! sequence, the 9 m failure, the reward, the time limit, determinism, the tabular state and the
 //! config files.
 

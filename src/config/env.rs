@@ -7,18 +7,18 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum EnvName {
-    /// The 2D delivery drone landing on a platform (SPEC 2.1).
+    /// The 2D delivery drone landing on a platform.
     Landing2d,
-    /// The two-propeller drone flying a sequence of targets (SPEC 2.2).
+    /// The two-propeller drone flying a sequence of targets.
     Targets2d,
-    /// The quadrotor takes off from the ground and holds (0, 0, 1) m (SPEC 2.3).
+    /// The quadrotor takes off from the ground and holds (0, 0, 1) m.
     Hover3d,
-    /// The quadrotor flies (0, 0, 1) → (1, 1, 2) m past static obstacles (SPEC 2.3).
+    /// The quadrotor flies (0, 0, 1) → (1, 1, 2) m past static obstacles.
     Navigate3d,
     /// The quadrotor flies ground → (0, 0, 1) → (1, 1, 2) m past obstacles with one
     /// goal-conditioned policy.
     Mission3d,
-    /// Target-to-target flight with the quadrotor or the tailsitter (SPEC 2.4).
+    /// Target-to-target flight with the quadrotor or the tailsitter.
     Waypoints3d,
 }
 

@@ -7,7 +7,8 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum LandingReward {
-    /// The reference notebook's shaped reward on s' (seed 000); invites hovering.
+    /// The reference notebook's shaped reward on s' (from “Can a Drone Learn to Land Itself? A Deep
+    /// Reinforcement Learning Walkthrough”); invites hovering.
     Seed,
     /// Potential-based progress Φ(s') − Φ(s) plus terminal bonus/penalty (default).
     Progress,
@@ -23,7 +24,7 @@ pub enum LandingActions {
     Continuous,
 }
 
-/// `[landing2d]`: the delivery-drone world (SPEC 2.1). Units: metres, seconds, radians.
+/// `[landing2d]`: the delivery-drone world. Units: metres, seconds, radians.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Landing2dConfig {

@@ -4,7 +4,7 @@ use super::Checker;
 use serde::{Deserialize, Serialize};
 
 /// `[mc]`: tabular on-policy first-visit Monte Carlo control with ε-greedy exploration, with the
-/// constants of seed 003: ε ← max(ε_min, ε·(1 − ε_decay)) after every episode, starting at 1.
+/// constants of “Using Monte-Carlo Reinforcement Learning to Train a Drone Simulation within a 2D PyGame Environment”: ε ← max(ε_min, ε·(1 − ε_decay)) after every episode, starting at 1.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct McConfig {

@@ -4,7 +4,7 @@
 use super::{Checker, RotorResponse};
 use serde::{Deserialize, Serialize};
 
-/// `[quad3d]`: the Crazyflie-class quadrotor (SPEC 2.3), its simulation, sensors, reward and
+/// `[quad3d]`: the Crazyflie-class quadrotor, its simulation, sensors, reward and
 /// success rule, shared by `hover3d`, `navigate3d` and `mission3d`; each task has its own
 /// sub-section. Units: kg, m, s, N, RPM, degrees where the name says so.
 ///
@@ -92,7 +92,7 @@ impl Default for Quad3dConfig {
     }
 }
 
-/// `[quad3d.reward]`: r = Σ weight·term over the seed's terms (004) plus an optional precision
+/// `[quad3d.reward]`: r = Σ weight·term over the seed's terms (“Autonomous Drone Takeoff and Navigation Using Reinforcement Learning”) plus an optional precision
 /// term. With e the error to the current target, z* its height, v the velocity:
 /// `position` = exp(−‖e‖²), `altitude` = exp(−(z* − z)²), `smoothness` = exp(−‖v‖²),
 /// `clearance` = 1 when the nearest obstacle is ≥ `clearance_distance` away (1 without obstacles),

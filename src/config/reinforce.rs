@@ -13,7 +13,7 @@ pub enum Baseline {
     Value,
 }
 
-/// `[reinforce]`: the seed's Monte Carlo policy gradient (SPEC 4).
+/// `[reinforce]`: the seed's Monte Carlo policy gradient.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReinforceConfig {

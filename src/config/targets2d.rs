@@ -13,7 +13,7 @@ pub enum TargetsActions {
     Continuous,
 }
 
-/// `[targets2d]`: the two-propeller drone and its target sequence (SPEC 2.2, seed 003).
+/// `[targets2d]`: the two-propeller drone and its target sequence (after “Using Monte-Carlo Reinforcement Learning to Train a Drone Simulation within a 2D PyGame Environment”).
 /// Units: metres, seconds, radians, kilograms; y up, angles counter-clockwise positive.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -7,13 +7,13 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum AlgoName {
-    /// Monte Carlo policy gradient over complete episodes (SPEC 4, seed 000).
+    /// Monte Carlo policy gradient over complete episodes (as in “Can a Drone Learn to Land Itself? A Deep Reinforcement Learning Walkthrough”).
     Reinforce,
     /// Synchronous advantage actor-critic.
     A2c,
     /// Proximal policy optimisation with a clipped ratio.
     Ppo,
-    /// Tabular first-visit Monte Carlo control with ε-greedy exploration (SPEC 4, seed 003).
+    /// Tabular first-visit Monte Carlo control with ε-greedy exploration (after “Using Monte-Carlo Reinforcement Learning to Train a Drone Simulation within a 2D PyGame Environment”).
     Mc,
 }
 

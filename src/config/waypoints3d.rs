@@ -1,4 +1,4 @@
-//! `[waypoints3d]` and `[tailsitter]`: target-to-target flight (SPEC 2.4, seed 002) and the
+//! `[waypoints3d]` and `[tailsitter]`: target-to-target flight (after Domitran and Bagić Babac, “The Use of Deep Reinforcement Learning for Flying a Drone”) and the
 //! two-rotor tailsitter that can fly it. Defaults are named here and nowhere else.
 
 use super::Checker;
@@ -148,7 +148,7 @@ impl Default for Waypoints3dReward {
 /// elevons in their wash. Body frame: z along the nose (thrust), y along the left wing, x out of
 /// the belly (x = y × z); standing on its tail the nose points up, so a level hover is the
 /// identity orientation. Units: kg, m, s, N, RPM. The model and what each constant does are
-/// documented in `src/worlds/tailsitter.rs`.
+/// documented in `src/worlds/vehicles/tailsitter.rs`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TailsitterConfig {

@@ -1,5 +1,5 @@
 //! `mc`: tabular on-policy first-visit Monte Carlo control with ε-greedy exploration, as in
-//! seed 003, on `targets2d`.
+//! “Using Monte-Carlo Reinforcement Learning to Train a Drone Simulation within a 2D PyGame Environment”, on `targets2d`.
 //!
 //! State: (dx, dy) from the drone to the current target, truncated toward zero to whole metres
 //! and clamped to ±`mc.state_clamp` (9): 19 × 19 states. Actions: the 25 discrete throttle pairs.

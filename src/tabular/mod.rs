@@ -1,5 +1,5 @@
 //! The tabular path: `train` with `algo = "mc"`, and the `mc-study` command that reproduces
-//! seed 003's Figure 1 (10 runs × 10,000 episodes, rolling mean over 500 ± one standard deviation
+//! the Monte Carlo paper's Figure 1 (10 runs × 10,000 episodes, rolling mean over 500 ± one standard deviation
 //! across runs) and Figure 2 (one-at-a-time sweeps of γ, ε-decay and α).
 
 pub mod mc;
@@ -442,7 +442,7 @@ pub fn mc_study(base: &Config, opts: &StudyOptions) -> Result<Vec<SummaryRow>> {
     };
     crate::viz::draw_panels_sized(
         &fig1,
-        "targets2d: first-visit Monte Carlo control (seed 003, Figure 1)",
+        "targets2d: first-visit Monte Carlo control (after “Using Monte-Carlo Reinforcement Learning to Train a Drone Simulation within a 2D PyGame Environment”, Figure 1)",
         &[panel],
         1,
         (900, 520),
@@ -484,7 +484,7 @@ pub fn mc_study(base: &Config, opts: &StudyOptions) -> Result<Vec<SummaryRow>> {
     let fig2 = opts.out.join("fig2.svg");
     draw_panels(
         &fig2,
-        "targets2d: Monte Carlo sweeps, cumulative reward (rolling mean 500) (seed 003, Figure 2)",
+        "targets2d: Monte Carlo sweeps, cumulative reward (rolling mean 500) (after “Using Monte-Carlo Reinforcement Learning to Train a Drone Simulation within a 2D PyGame Environment”, Figure 2)",
         &panels,
         3,
     )?;

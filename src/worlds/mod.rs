@@ -14,7 +14,7 @@ use crate::config::{Config, EnvName};
 /// The most named reward terms any world reports.
 pub const MAX_REWARD_TERMS: usize = 8;
 
-/// How an episode ended (SPEC 2).
+/// How an episode ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Outcome {
     /// Touched down gently and upright on the platform.

@@ -1,4 +1,4 @@
-//! `waypoints3d` (SPEC 2.4, seed 002): fly from target to target. A target sphere is drawn at
+//! `waypoints3d` (after Domitran and Bagić Babac, “The Use of Deep Reinforcement Learning for Flying a Drone”): fly from target to target. A target sphere is drawn at
 //! random in the arena; flying into it is a pickup, which pays a constant and draws the next
 //! target. The vehicle — the quadrotor of [`super::quad3d`] or the [`Tailsitter`] — is chosen by
 //! `waypoints3d.vehicle`; both share this world, its reward and its observation.

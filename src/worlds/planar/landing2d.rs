@@ -1,4 +1,4 @@
-//! `landing2d`: the delivery drone that must land on a platform (SPEC 2.1), in rapier2d.
+//! `landing2d`: the delivery drone that must land on a platform, in rapier2d.
 //!
 //! The reference game's pixels and frames read as centimetres and 1/60 s. The drone is a
 //! 0.40 × 0.20 m box of unit mass and unit angular inertia, so thruster accelerations are applied

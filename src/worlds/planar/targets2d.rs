@@ -1,4 +1,4 @@
-//! `targets2d`: the two-propeller drone that flies a sequence of targets (SPEC 2.2, seed 003),
+//! `targets2d`: the two-propeller drone that flies a sequence of targets (after “Using Monte-Carlo Reinforcement Learning to Train a Drone Simulation within a 2D PyGame Environment”),
 //! in rapier2d.
 //!
 //! The world is 10 m × 10 m (x right, y up, origin bottom left); there is no ground — an episode
@@ -15,7 +15,7 @@
 //! A target is reached when the drone's centre comes within 0.5 m of it at any physics substep
 //! (at most one target per control step); the next target then becomes current.
 //!
-//! Reward (seed 003), with d the distance to the current target after the step: +100 on the step
+//! Reward (after “Using Monte-Carlo Reinforcement Learning to Train a Drone Simulation within a 2D PyGame Environment”), with d the distance to the current target after the step: +100 on the step
 //! a target is reached, −50 (and the end) when d > 9 m, otherwise 10 − d. Success
 //! ([`Outcome::Reached`]) is reaching every target; [`Info::targets`] counts targets reached.
 

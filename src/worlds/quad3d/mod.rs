@@ -1,4 +1,4 @@
-//! The 3D quadrotor worlds (SPEC 2.3): a Crazyflie-class vehicle in rapier3d, its sensors, the
+//! The 3D quadrotor worlds: a Crazyflie-class vehicle in rapier3d, its sensors, the
 //! seed's reward, and the tasks `hover3d` ([`hover`]), `navigate3d` ([`navigate`]) and
 //! `mission3d` ([`mission`]).
 //!

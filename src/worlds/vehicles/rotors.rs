@@ -1,4 +1,4 @@
-//! Rotor response shared by the 3D vehicles: instantaneous or rate-limited (seed 002's
+//! Rotor response shared by the 3D vehicles: instantaneous or rate-limited (the Unity ML-Agents study's
 //! "instantaneous" and "delayed" models).
 
 use crate::config::RotorResponse;

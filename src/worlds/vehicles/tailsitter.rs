@@ -1,4 +1,4 @@
-//! The tailsitter (seed 002): a flat wing standing on its tail, two rotors pulling along the
+//! The tailsitter (after Domitran and Bagić Babac, “The Use of Deep Reinforcement Learning for Flying a Drone”): a flat wing standing on its tail, two rotors pulling along the
 //! nose, two elevons in the rotors' wash, and a flat-plate wing that lets it tip over into
 //! forward flight. Constants live in [`TailsitterConfig`] (`[tailsitter]`).
 //!
