@@ -1,6 +1,7 @@
-//! tanh as one fused candle op with a fused backward. candle's own `tanh` is a slow scalar
-//! loop and the 2·sigmoid(2x) − 1 rewrite costs three ops forward and more backward; this is
-//! one pass each way, computing 2/(1 + e^(−2x)) − 1 (within ~2e-7 of tanh).
+//! tanh as one candle op with a one-pass backward. candle's own `tanh` is a slow scalar loop and
+//! the 2·sigmoid(2x) − 1 rewrite costs three ops forward and more backward; this is one pass each
+//! way, with the vectorisable rational tanh the fused networks use ([`super::fused::math::tanh`]),
+//! so the plain and fused paths compute the same activation.
 
 use candle_core::backend::BackendStorage;
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Result, Shape, Tensor};
@@ -9,7 +10,7 @@ struct Tanh;
 struct TanhGrad;
 
 fn tanh_f32(x: f32) -> f32 {
-    2.0 / (1.0 + (-2.0 * x).exp()) - 1.0
+    super::fused::math::tanh(x)
 }
 
 fn f32_slice<'a>(s: &'a CpuStorage, op: &'static str) -> Result<&'a [f32]> {

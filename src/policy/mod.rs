@@ -10,3 +10,4 @@ pub mod obs_norm;
 pub use actor_critic::{ActOut, ActorCritic};
 pub use distributions::DistKind;
 pub use obs_norm::ObsNorm;
+pub mod fused;
