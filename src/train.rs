@@ -23,7 +23,9 @@ pub fn build(config: &Config) -> Result<(ActorCritic, VecEnv, ChaCha8Rng)> {
         .map(|_| make_world(config))
         .collect();
     let env = VecEnv::new(worlds, rng.random());
-    let policy = ActorCritic::new(&config.policy, env.obs_dim(), env.action_space(), &mut rng)?;
+    let mut policy =
+        ActorCritic::new(&config.policy, env.obs_dim(), env.action_space(), &mut rng)?;
+    policy.fused = config.train.fused;
     Ok((policy, env, rng))
 }
 

@@ -154,9 +154,15 @@ fn every_parameter_gets_a_gradient_through_layer_norm() {
     let (head, value) = policy.forward(&x).unwrap();
     let loss = (head.sqr().unwrap().sum_all().unwrap() + value.sum_all().unwrap()).unwrap();
     let grads = loss.backward().unwrap();
-    for (name, var) in &policy.params {
-        let g = grads
-            .get(var.as_tensor())
+    let named = policy.named_gradients(&grads).unwrap();
+    for (name, _) in policy.expected_shapes() {
+        if name.starts_with("obs_norm.") {
+            continue;
+        }
+        let g = named
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, g)| g)
             .unwrap_or_else(|| panic!("{name} has no gradient"));
         let n: f32 = g.sqr().unwrap().sum_all().unwrap().to_scalar().unwrap();
         assert!(n > 0.0, "{name} has a zero gradient");

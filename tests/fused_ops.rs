@@ -3,7 +3,8 @@
 //! trunk, and value clipping on and off.
 
 use candle_core::{Device, Tensor, Var, D};
-use flightschool::policy::distributions::{log_prob_entropy, DistKind, LOG_STD_RANGE};
+use flightschool::policy::distributions::{DistKind, LOG_STD_RANGE};
+use flightschool::policy::loss::plain_policy_loss;
 use flightschool::policy::fused::{
     net::net_forward_plain, net_forward, policy_loss, LossData, LossSpec, NetLayout, NetStep,
     Surrogate, ValueTerm,
@@ -209,42 +210,8 @@ fn plain_loss(
     value: &Tensor,
     log_std: Option<&Tensor>,
 ) -> Tensor {
-    let n = d.advantages.len();
-    let dev = &Device::Cpu;
-    let width = d.actions.len() / n;
-    let actions = Tensor::from_slice(&d.actions, (n, width), dev).unwrap();
-    let adv = Tensor::from_slice(&d.advantages, n, dev).unwrap();
-    let (logp, entropy) = log_prob_entropy(spec.kind, head, log_std, &actions).unwrap();
-    let pg = match spec.surrogate {
-        Surrogate::Clipped { clip } => {
-            let old = Tensor::from_slice(&d.old_logp, n, dev).unwrap();
-            let ratio = (&logp - &old).unwrap().exp().unwrap();
-            let clipped = ratio.clamp(1.0 - clip, 1.0 + clip).unwrap();
-            (&ratio * &adv)
-                .unwrap()
-                .minimum(&(&clipped * &adv).unwrap())
-                .unwrap()
-        }
-        Surrogate::Plain => (&logp * &adv).unwrap(),
-    };
-    let pg = pg.mean_all().unwrap().neg().unwrap();
-    let mut loss = (pg - (entropy.mean_all().unwrap() * spec.ent_coef as f64).unwrap()).unwrap();
-    if let Some(vt) = spec.value {
-        let value = value.squeeze(D::Minus1).unwrap();
-        let ret = Tensor::from_slice(&d.returns, n, dev).unwrap();
-        let e = (&value - &ret).unwrap().sqr().unwrap();
-        let e = if vt.clip > 0.0 {
-            let old = Tensor::from_slice(&d.old_values, n, dev).unwrap();
-            let dv = (&value - &old).unwrap().clamp(-vt.clip, vt.clip).unwrap();
-            e.maximum(&((old + dv).unwrap() - &ret).unwrap().sqr().unwrap())
-                .unwrap()
-        } else {
-            e
-        };
-        let v = (e.mean_all().unwrap() * (vt.coef * vt.scale) as f64).unwrap();
-        loss = (loss + v).unwrap();
-    }
-    loss
+    let value = value.squeeze(D::Minus1).unwrap();
+    plain_policy_loss(spec, d, head, &value, log_std).unwrap().0
 }
 
 // ---- the cases ----------------------------------------------------------------------------

@@ -1,13 +1,13 @@
 //! A2C: synchronous advantage actor-critic, following Stable-Baselines3's `A2C`.
 
-use super::on_policy::{combined_loss, Collect, OnPolicy};
+use super::on_policy::{Collect, OnPolicy};
 use super::optim::Optim;
 use super::rollout::gather_rows;
 use super::{explained_variance, Algorithm, Profile, Update, UpdateStats};
 use crate::config::{A2cConfig, Config};
-use crate::policy::ActorCritic;
+use crate::policy::{ActorCritic, LossData, LossSpec, Surrogate, ValueTerm};
 use crate::worlds::VecEnv;
-use candle_core::{Device, Result, Tensor};
+use candle_core::Result;
 use rand_chacha::ChaCha8Rng;
 
 /// The A2C learner: N worlds × `n_steps`, one RMSprop step per batch.
@@ -28,7 +28,13 @@ pub fn build(config: &Config, policy: &ActorCritic) -> Result<Box<dyn Algorithm>
 impl A2c {
     /// A learner with RMSprop over all of `policy`'s variables, collecting from `num_envs` worlds.
     pub fn new(cfg: A2cConfig, policy: &ActorCritic, num_envs: usize) -> Result<A2c> {
-        let optim = Optim::rmsprop(policy.vars(), cfg.learning_rate, cfg.rms_alpha, cfg.rms_eps)?;
+        let optim = Optim::rmsprop(
+            policy.vars(),
+            cfg.learning_rate,
+            cfg.rms_alpha,
+            cfg.rms_eps,
+            policy.fused,
+        )?;
         let state = OnPolicy::new(optim, cfg.normalize_rewards, num_envs);
         Ok(A2c { cfg, state })
     }
@@ -56,19 +62,27 @@ impl Algorithm for A2c {
         let t_loss = std::time::Instant::now();
         let all: Vec<usize> = (0..n).collect();
         let obs = gather_rows(&r.obs, policy.obs_dim, &all)?;
-        let actions = gather_rows(&r.actions, policy.action_width(), &all)?;
         let mut adv = r.advantages.clone();
         if c.normalize_advantages {
             super::normalize(&mut adv);
         }
-        let adv = Tensor::from_vec(adv, n, &Device::Cpu)?;
-        let returns = Tensor::from_slice(&r.returns, n, &Device::Cpu)?;
-        let (head, value) = policy.forward(&obs)?;
-        let (logp, entropy) = policy.log_prob_entropy(&head, &actions)?;
-        let pg_loss = (&logp * &adv)?.mean_all()?.neg()?;
-        let v_loss = (&value - &returns)?.sqr()?.mean_all()?;
-        let ent = entropy.mean_all()?;
-        let loss = combined_loss(&pg_loss, &ent, &v_loss, c.ent_coef, c.value_coef)?;
+        let data = LossData {
+            actions: r.actions.clone(),
+            advantages: adv,
+            returns: r.returns.clone(),
+            ..LossData::default()
+        };
+        let spec = LossSpec {
+            kind: policy.kind,
+            surrogate: Surrogate::Plain,
+            ent_coef: c.ent_coef,
+            value: Some(ValueTerm {
+                coef: c.value_coef,
+                scale: 1.0,
+                clip: 0.0,
+            }),
+        };
+        let (loss, stats) = policy.loss(spec, data, &obs)?;
         let vars = policy.vars();
         self.state.loss_forward += t_loss.elapsed();
         let norm = self
@@ -79,9 +93,9 @@ impl Algorithm for A2c {
             env_steps: n as u64,
             episodes,
             stats: UpdateStats {
-                policy_loss: pg_loss.to_scalar()?,
-                value_loss: v_loss.to_scalar()?,
-                entropy: ent.to_scalar()?,
+                policy_loss: stats.policy_loss,
+                value_loss: stats.value_loss,
+                entropy: stats.entropy,
                 approx_kl: 0.0,
                 clip_fraction: 0.0,
                 explained_variance: explained_variance(&r.values, &r.returns),

@@ -2,6 +2,7 @@
 //! advantages, update, report.
 
 pub mod a2c;
+pub mod fused_optim;
 pub mod gae;
 pub mod on_policy;
 pub mod optim;

@@ -6,7 +6,7 @@ use super::rollout::{RewardNorm, Rollout};
 use super::Profile;
 use crate::policy::ActorCritic;
 use crate::worlds::{EpisodeRecord, VecEnv};
-use candle_core::{Result, Tensor};
+use candle_core::Result;
 use rand_chacha::ChaCha8Rng;
 use std::time::Duration;
 
@@ -74,15 +74,4 @@ impl OnPolicy {
         p.loss_forward = self.loss_forward;
         p
     }
-}
-
-/// The actor-critic loss: policy loss − ent_coef · entropy + value_coef · value loss.
-pub fn combined_loss(
-    pg_loss: &Tensor,
-    entropy: &Tensor,
-    v_loss: &Tensor,
-    ent_coef: f32,
-    value_coef: f32,
-) -> Result<Tensor> {
-    (pg_loss - (entropy * ent_coef as f64)?)? + (v_loss * value_coef as f64)?
 }

@@ -1,5 +1,7 @@
-//! Optimisers (from candle-optimisers) behind one type, and global gradient-norm clipping.
+//! Optimisers behind one type — candle-optimisers' on the plain path, our fused one-pass
+//! versions on the fused path — and global gradient-norm clipping.
 
+use super::fused_optim::FusedOptimizer;
 use super::Profile;
 use candle_core::backprop::GradStore;
 use candle_core::{Result, Tensor, Var};
@@ -20,11 +22,25 @@ pub struct Optim {
 enum OptimKind {
     Adam(Adam),
     RmsProp(RMSprop),
+    Fused(FusedOptimizer),
 }
 
 impl Optim {
-    /// Adam with ε (PPO: 1e-5) and decoupled weight decay (0 = plain Adam; AdamW otherwise).
-    pub fn adam(vars: Vec<Var>, lr: f64, eps: f64, weight_decay: f64) -> Result<Optim> {
+    /// Adam with ε (PPO: 1e-5) and decoupled weight decay (0 = plain Adam; AdamW otherwise);
+    /// `fused` steps each variable in one pass (see [`FusedOptimizer`]).
+    pub fn adam(
+        vars: Vec<Var>,
+        lr: f64,
+        eps: f64,
+        weight_decay: f64,
+        fused: bool,
+    ) -> Result<Optim> {
+        if fused {
+            return Ok(Optim {
+                kind: OptimKind::Fused(FusedOptimizer::adam(vars, lr, eps, weight_decay)),
+                profile: Profile::default(),
+            });
+        }
         let params = ParamsAdam {
             lr,
             eps,
@@ -37,8 +53,14 @@ impl Optim {
         })
     }
 
-    /// RMSprop with PyTorch semantics (ε outside the square root).
-    pub fn rmsprop(vars: Vec<Var>, lr: f64, alpha: f64, eps: f64) -> Result<Optim> {
+    /// RMSprop with PyTorch semantics (ε outside the square root); `fused` as for Adam.
+    pub fn rmsprop(vars: Vec<Var>, lr: f64, alpha: f64, eps: f64, fused: bool) -> Result<Optim> {
+        if fused {
+            return Ok(Optim {
+                kind: OptimKind::Fused(FusedOptimizer::rmsprop(vars, lr, alpha, eps)),
+                profile: Profile::default(),
+            });
+        }
         let params = ParamsRMSprop {
             lr,
             alpha,
@@ -56,6 +78,7 @@ impl Optim {
         match &mut self.kind {
             OptimKind::Adam(o) => o.set_learning_rate(lr),
             OptimKind::RmsProp(o) => o.set_learning_rate(lr),
+            OptimKind::Fused(o) => o.set_lr(lr),
         }
     }
 
@@ -77,12 +100,27 @@ impl Optim {
     /// norm before clipping.
     pub fn clip_step(&mut self, grads: &mut GradStore, vars: &[Var], max_norm: f32) -> Result<f32> {
         let t1 = Instant::now();
-        let norm = clip_grad_norm(grads, vars, max_norm)?;
-        let t2 = Instant::now();
-        match &mut self.kind {
-            OptimKind::Adam(o) => o.step(grads)?,
-            OptimKind::RmsProp(o) => o.step(grads)?,
-        }
+        let (norm, t2) = match &mut self.kind {
+            OptimKind::Fused(o) => {
+                // The clip is folded into the step's pass over the gradients.
+                let norm = o.grad_norm(grads)?;
+                let t2 = Instant::now();
+                o.step(grads, max_norm / (norm + 1e-6))?;
+                (norm, t2)
+            }
+            OptimKind::Adam(o) => {
+                let norm = clip_grad_norm(grads, vars, max_norm)?;
+                let t2 = Instant::now();
+                o.step(grads)?;
+                (norm, t2)
+            }
+            OptimKind::RmsProp(o) => {
+                let norm = clip_grad_norm(grads, vars, max_norm)?;
+                let t2 = Instant::now();
+                o.step(grads)?;
+                (norm, t2)
+            }
+        };
         let p = &mut self.profile;
         p.grad_clip += t2 - t1;
         p.optimizer += t2.elapsed();

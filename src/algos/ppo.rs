@@ -1,14 +1,14 @@
 //! PPO with a clipped ratio (Schulman et al. 2017), following CleanRL's `ppo.py`.
 
-use super::on_policy::{combined_loss, Collect, OnPolicy};
+use super::on_policy::{Collect, OnPolicy};
 use super::optim::{data_parallel_grads, Optim};
 use super::rollout::{gather_rows, Rollout};
 use super::{explained_variance, Algorithm, Profile, Update, UpdateStats};
 use crate::config::{Config, PpoConfig};
-use crate::policy::ActorCritic;
+use crate::policy::{ActorCritic, LossData, LossSpec, Surrogate, ValueTerm};
 use crate::worlds::VecEnv;
 use candle_core::backprop::GradStore;
-use candle_core::{Device, Result, Tensor};
+use candle_core::Result;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use std::time::{Duration, Instant};
@@ -66,44 +66,40 @@ fn slice_grads(
     adv: &[f32],
 ) -> Result<(GradStore, SliceStats)> {
     let t0 = Instant::now();
-    let n = idx.len();
     let obs = gather_rows(&r.obs, policy.obs_dim, idx)?;
-    let actions = gather_rows(&r.actions, policy.action_width(), idx)?;
     let pick = |v: &[f32]| idx.iter().map(|&i| v[i]).collect::<Vec<f32>>();
-    let adv = Tensor::from_slice(adv, n, &Device::Cpu)?;
-    let old_logp = Tensor::from_vec(pick(&r.logp), n, &Device::Cpu)?;
-    let returns = Tensor::from_vec(pick(&r.returns), n, &Device::Cpu)?;
-    let old_values = Tensor::from_vec(pick(&r.values), n, &Device::Cpu)?;
-
-    let (head, value) = policy.forward(&obs)?;
-    let (logp, entropy) = policy.log_prob_entropy(&head, &actions)?;
-    let log_ratio = (&logp - &old_logp)?;
-    let ratio = log_ratio.exp()?;
-    let clipped = ratio.clamp(1.0 - c.clip, 1.0 + c.clip)?;
-    let pg_loss = (&ratio * &adv)?
-        .minimum(&(&clipped * &adv)?)?
-        .mean_all()?
-        .neg()?;
-    let v_err = (&value - &returns)?.sqr()?;
-    let v_loss = if c.value_clip > 0.0 {
-        let v_clipped =
-            (&old_values + (&value - &old_values)?.clamp(-c.value_clip, c.value_clip)?)?;
-        let v_err_clipped = (v_clipped - &returns)?.sqr()?;
-        (v_err.maximum(&v_err_clipped)?.mean_all()? * 0.5)?
-    } else {
-        (v_err.mean_all()? * 0.5)?
+    let width = policy.action_width();
+    let mut actions = Vec::with_capacity(idx.len() * width);
+    for &i in idx {
+        actions.extend_from_slice(&r.actions[i * width..(i + 1) * width]);
+    }
+    let data = LossData {
+        actions,
+        advantages: adv.to_vec(),
+        old_logp: pick(&r.logp),
+        returns: pick(&r.returns),
+        old_values: pick(&r.values),
     };
-    let ent = entropy.mean_all()?;
-    let loss = combined_loss(&pg_loss, &ent, &v_loss, c.ent_coef, c.value_coef)?;
+    let spec = LossSpec {
+        kind: policy.kind,
+        surrogate: Surrogate::Clipped { clip: c.clip },
+        ent_coef: c.ent_coef,
+        value: Some(ValueTerm {
+            coef: c.value_coef,
+            scale: 0.5,
+            clip: c.value_clip,
+        }),
+    };
+    let (loss, stats) = policy.loss(spec, data, &obs)?;
     let forward_time = t0.elapsed();
     let grads = loss.backward()?;
     let measured = SliceStats {
         stats: LossTerms {
-            policy_loss: pg_loss.to_scalar()?,
-            value_loss: v_loss.to_scalar()?,
-            entropy: ent.to_scalar()?,
+            policy_loss: stats.policy_loss,
+            value_loss: stats.value_loss,
+            entropy: stats.entropy,
         },
-        log_ratios: log_ratio.to_vec1()?,
+        log_ratios: stats.log_ratios,
         forward_time,
     };
     Ok((grads, measured))
@@ -130,7 +126,13 @@ impl Ppo {
         threads: usize,
         num_envs: usize,
     ) -> Result<Ppo> {
-        let optim = Optim::adam(policy.vars(), cfg.learning_rate, cfg.adam_eps, 0.0)?;
+        let optim = Optim::adam(
+            policy.vars(),
+            cfg.learning_rate,
+            cfg.adam_eps,
+            0.0,
+            policy.fused,
+        )?;
         let state = OnPolicy::new(optim, cfg.normalize_rewards, num_envs);
         Ok(Ppo {
             threads: threads.max(1),

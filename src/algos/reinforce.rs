@@ -8,9 +8,9 @@ use super::optim::Optim;
 use super::rollout::gather_rows;
 use super::{explained_variance, Algorithm, Update, UpdateStats};
 use crate::config::{Baseline, Config, ReinforceConfig};
-use crate::policy::ActorCritic;
+use crate::policy::{ActorCritic, LossData, LossSpec, Surrogate, ValueTerm};
 use crate::worlds::{EpisodeRecord, VecEnv};
-use candle_core::{Device, Result, Tensor};
+use candle_core::Result;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -33,7 +33,7 @@ impl Reinforce {
             Baseline::Mean => policy.actor_vars(),
             Baseline::Value => policy.vars(),
         };
-        let optim = Optim::adam(vars, cfg.learning_rate, 1e-8, cfg.weight_decay)?;
+        let optim = Optim::adam(vars, cfg.learning_rate, 1e-8, cfg.weight_decay, policy.fused)?;
         Ok(Reinforce {
             cfg,
             optim,
@@ -108,10 +108,7 @@ impl Algorithm for Reinforce {
         let total = returns.len();
         let all: Vec<usize> = (0..total).collect();
         let obs_t = gather_rows(&obs, d, &all)?;
-        let actions_t = gather_rows(&actions, w, &all)?;
-        let (head, value) = policy.forward(&obs_t)?;
-        let (logp, entropy) = policy.log_prob_entropy(&head, &actions_t)?;
-        let values: Vec<f32> = value.to_vec1()?;
+        let values = policy.values(&obs)?;
         let mut adv: Vec<f32> = match self.cfg.baseline {
             Baseline::Mean => {
                 let mean = returns.iter().sum::<f32>() / total as f32;
@@ -122,17 +119,30 @@ impl Algorithm for Reinforce {
         if self.cfg.normalize_advantages {
             super::normalize(&mut adv);
         }
-        let adv_t = Tensor::from_vec(adv, total, &Device::Cpu)?;
-        let pg_loss = (&logp * &adv_t)?.mean_all()?.neg()?;
-        let (loss, v_loss, vars) = match self.cfg.baseline {
-            Baseline::Mean => (pg_loss.clone(), 0.0, policy.actor_vars()),
-            Baseline::Value => {
-                let ret_t = Tensor::from_slice(&returns, total, &Device::Cpu)?;
-                let v_loss = (&value - &ret_t)?.sqr()?.mean_all()?;
-                let loss = (&pg_loss + (&v_loss * self.cfg.value_coef as f64)?)?;
-                (loss, v_loss.to_scalar::<f32>()?, policy.vars())
-            }
+        let (value, vars) = match self.cfg.baseline {
+            Baseline::Mean => (None, policy.actor_vars()),
+            Baseline::Value => (
+                Some(ValueTerm {
+                    coef: self.cfg.value_coef,
+                    scale: 1.0,
+                    clip: 0.0,
+                }),
+                policy.vars(),
+            ),
         };
+        let spec = LossSpec {
+            kind: policy.kind,
+            surrogate: Surrogate::Plain,
+            ent_coef: 0.0,
+            value,
+        };
+        let data = LossData {
+            actions,
+            advantages: adv,
+            returns: returns.clone(),
+            ..LossData::default()
+        };
+        let (loss, stats) = policy.loss(spec, data, &obs_t)?;
         let norm = self
             .optim
             .backward_clip_step(&loss, &vars, self.cfg.max_grad_norm)?;
@@ -140,9 +150,9 @@ impl Algorithm for Reinforce {
             env_steps: total as u64,
             episodes: trajs.iter().filter_map(|t| t.record).collect(),
             stats: UpdateStats {
-                policy_loss: pg_loss.to_scalar()?,
-                value_loss: v_loss,
-                entropy: entropy.mean_all()?.to_scalar()?,
+                policy_loss: stats.policy_loss,
+                value_loss: stats.value_loss,
+                entropy: stats.entropy,
                 approx_kl: 0.0,
                 clip_fraction: 0.0,
                 explained_variance: explained_variance(&values, &returns),

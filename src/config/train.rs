@@ -53,6 +53,10 @@ pub struct TrainSection {
     /// Threads that compute each PPO minibatch's gradient data-parallel (sweeps run each run on
     /// one). Part of a run's identity: it changes the order of float sums.
     pub threads: usize,
+    /// Run each network, and the loss, as one fused candle op (fast); false runs the plain
+    /// composition of candle ops, the reference the fused path is tested against. Part of a
+    /// run's identity: the two agree to float rounding, not bit for bit.
+    pub fused: bool,
 }
 
 impl Default for TrainSection {
@@ -65,6 +69,7 @@ impl Default for TrainSection {
             eval_episodes: 100,
             run_root: "checkpoints".to_string(),
             threads: 2,
+            fused: true,
         }
     }
 }

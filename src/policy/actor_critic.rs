@@ -1,45 +1,19 @@
 //! The actor-critic: a policy network with its distribution head, a value head, and the
 //! observation normaliser. Owns its variables, named like a PyTorch state dict.
 
-use super::distributions::{log_prob_entropy, sample_row, DistKind};
+use super::distributions::{log_prob_entropy, sample_row, DistKind, LOG_STD_RANGE};
+use super::fused::{policy_loss, LossData, LossSpec, LossStats};
 use super::init::{orthogonal, uniform};
-use super::mlp::{Mlp, MlpSpec, Params};
+use super::loss::plain_policy_loss;
+use super::mlp::{Mlp, MlpSpec};
 use super::obs_norm::ObsNorm;
 use crate::config::{Init, PolicySection};
 use crate::spaces::ActionSpace;
+use candle_core::backprop::GradStore;
 use candle_core::{Device, Result, Tensor, Var};
+use std::sync::Arc;
 use rand::Rng;
 use serde_json::{json, Value};
-
-/// The actor and critic networks (trainable or detached views of the same storage).
-#[derive(Debug, Clone)]
-struct Nets {
-    trunk: Option<Mlp>,
-    actor: Mlp,
-    critic: Mlp,
-    log_std: Option<Tensor>,
-}
-
-impl Nets {
-    fn forward(&self, obs: &Tensor) -> Result<(Tensor, Tensor)> {
-        let h = match &self.trunk {
-            Some(t) => t.forward(obs)?,
-            None => obs.clone(),
-        };
-        let head = self.actor.forward(&h)?;
-        let value = self.critic.forward(&h)?.squeeze(1)?;
-        Ok((head, value))
-    }
-
-    fn detached(&self) -> Nets {
-        Nets {
-            trunk: self.trunk.as_ref().map(Mlp::detached),
-            actor: self.actor.detached(),
-            critic: self.critic.detached(),
-            log_std: self.log_std.as_ref().map(Tensor::detach),
-        }
-    }
-}
 
 /// Actions, their log-probabilities and the value estimates for a batch of observations.
 #[derive(Debug, Clone, Default)]
@@ -52,6 +26,9 @@ pub struct ActOut {
     pub values: Vec<f32>,
 }
 
+/// State-dict name of the Gaussian log-std parameter.
+pub const LOG_STD_NAME: &str = "policy.log_std";
+
 /// A policy with a value head and an optional observation normaliser.
 pub struct ActorCritic {
     /// Values per observation.
@@ -60,12 +37,15 @@ pub struct ActorCritic {
     pub action_space: ActionSpace,
     /// The action distribution.
     pub kind: DistKind,
-    /// Every trainable variable by name.
-    pub params: Params,
     /// Running observation statistics, when enabled.
     pub obs_norm: Option<ObsNorm>,
-    train: Nets,
-    infer: Nets,
+    /// Run the networks and the loss as fused ops (the default); off, as the plain composition
+    /// of candle ops, the reference the fused path is tested against.
+    pub fused: bool,
+    trunk: Option<Mlp>,
+    actor: Mlp,
+    critic: Mlp,
+    log_std: Option<Var>,
 }
 
 impl ActorCritic {
@@ -81,7 +61,6 @@ impl ActorCritic {
             ActionSpace::Box { low, .. } => (DistKind::Gaussian, low.len()),
             ActionSpace::Discrete(n) => (DistKind::Categorical, *n),
         };
-        let mut params = Params::new();
         let init_kind = cfg.init;
         let init_for = |last_gain: f32| {
             move |out: usize, inp: usize, is_last: bool, mut rng: &mut dyn rand::RngCore| {
@@ -118,7 +97,6 @@ impl ActorCritic {
                     activation: cfg.activation,
                     layer_norm: cfg.layer_norm,
                 },
-                &mut params,
                 &mut |o, i, l| hidden_init(o, i, l, rng),
             )?;
             let width = *cfg
@@ -134,7 +112,6 @@ impl ActorCritic {
                     activation: cfg.activation,
                     layer_norm: false,
                 },
-                &mut params,
                 &mut |o, i, l| actor_init(o, i, l, rng),
             )?;
             let critic = Mlp::build(
@@ -146,7 +123,6 @@ impl ActorCritic {
                     activation: cfg.activation,
                     layer_norm: false,
                 },
-                &mut params,
                 &mut |o, i, l| critic_init(o, i, l, rng),
             )?;
             (Some(trunk), actor, critic)
@@ -160,7 +136,6 @@ impl ActorCritic {
                     activation: cfg.activation,
                     layer_norm: cfg.layer_norm,
                 },
-                &mut params,
                 &mut |o, i, l| actor_init(o, i, l, rng),
             )?;
             let critic = Mlp::build(
@@ -172,38 +147,29 @@ impl ActorCritic {
                     activation: cfg.activation,
                     layer_norm: cfg.layer_norm,
                 },
-                &mut params,
                 &mut |o, i, l| critic_init(o, i, l, rng),
             )?;
             (None, actor, critic)
         };
         let log_std = if kind == DistKind::Gaussian {
-            let var = Var::from_tensor(&Tensor::from_vec(
+            Some(Var::from_tensor(&Tensor::from_vec(
                 vec![cfg.log_std_init; head],
                 head,
                 &Device::Cpu,
-            )?)?;
-            let t = var.as_tensor().clone();
-            params.insert("policy.log_std".to_string(), var);
-            Some(t)
+            )?)?)
         } else {
             None
         };
-        let train = Nets {
-            trunk,
-            actor,
-            critic,
-            log_std,
-        };
-        let infer = train.detached();
         Ok(ActorCritic {
             obs_dim,
             action_space: action_space.clone(),
             kind,
-            params,
             obs_norm: cfg.obs_norm.then(|| ObsNorm::new(obs_dim)),
-            train,
-            infer,
+            fused: true,
+            trunk,
+            actor,
+            critic,
+            log_std,
         })
     }
 
@@ -227,27 +193,69 @@ impl ActorCritic {
         }
     }
 
-    /// Head output and V(s) for a `[batch, obs_dim]` tensor of normalised observations, in the
-    /// autograd graph (for the loss).
+    /// Head output `[batch, k]` and V(s) `[batch]` for a `[batch, obs_dim]` tensor of normalised
+    /// observations, in the autograd graph.
     pub fn forward(&self, obs: &Tensor) -> Result<(Tensor, Tensor)> {
-        self.train.forward(obs)
+        let (head, value) = self.forward_graph(obs)?;
+        Ok((head, value.squeeze(1)?))
     }
 
-    /// Log-probabilities and entropies `[batch]` of `actions` under head output `head`.
+    /// Head output and the value column `[batch, 1]`, in the graph.
+    fn forward_graph(&self, obs: &Tensor) -> Result<(Tensor, Tensor)> {
+        let h = match &self.trunk {
+            Some(t) => t.forward(obs, self.fused)?,
+            None => obs.clone(),
+        };
+        Ok((
+            self.actor.forward(&h, self.fused)?,
+            self.critic.forward(&h, self.fused)?,
+        ))
+    }
+
+    /// Head output rows and values for normalised observations, outside the graph.
+    fn forward_rows(&self, obs: &[f32]) -> Result<(Vec<f32>, Vec<f32>)> {
+        let trunk_out;
+        let h = match &self.trunk {
+            Some(t) => {
+                trunk_out = t.forward_rows(obs, self.fused)?;
+                &trunk_out
+            }
+            None => obs,
+        };
+        Ok((
+            self.actor.forward_rows(h, self.fused)?,
+            self.critic.forward_rows(h, self.fused)?,
+        ))
+    }
+
+    /// Log-probabilities and entropies `[batch]` of `actions` under head output `head` (the
+    /// plain composition).
     pub fn log_prob_entropy(&self, head: &Tensor, actions: &Tensor) -> Result<(Tensor, Tensor)> {
-        log_prob_entropy(self.kind, head, self.train.log_std.as_ref(), actions)
+        log_prob_entropy(self.kind, head, self.log_std.as_ref().map(Var::as_tensor), actions)
+    }
+
+    /// The policy-gradient loss of `spec` on the minibatch `data` whose normalised observations
+    /// are `obs` (`[batch, obs_dim]`), in the graph, with what it measured. Fused: two or three
+    /// network ops and one loss op; otherwise the plain composition.
+    pub fn loss(&self, spec: LossSpec, data: LossData, obs: &Tensor) -> Result<(Tensor, LossStats)> {
+        let (head, value) = self.forward_graph(obs)?;
+        let log_std = self.log_std.as_ref().map(Var::as_tensor);
+        if self.fused {
+            let (loss, stats) = policy_loss(spec, Arc::new(data), &head, Some(&value), log_std)?;
+            let stats = stats.lock().expect("loss stats poisoned").clone();
+            Ok((loss, stats))
+        } else {
+            plain_policy_loss(&spec, &data, &head, &value.squeeze(1)?, log_std)
+        }
     }
 
     /// Samples actions (or the deterministic ones) for `obs` (normalised, `batch × obs_dim`),
     /// outside the autograd graph.
     pub fn act(&self, obs: &[f32], deterministic: bool, rng: &mut impl Rng) -> Result<ActOut> {
         let batch = obs.len() / self.obs_dim;
-        let x = Tensor::from_slice(obs, (batch, self.obs_dim), &Device::Cpu)?;
-        let (head, value) = self.infer.forward(&x)?;
-        let head: Vec<f32> = head.flatten_all()?.to_vec1()?;
-        let values: Vec<f32> = value.to_vec1()?;
-        let log_std: Vec<f32> = match &self.infer.log_std {
-            Some(t) => t.to_vec1()?,
+        let (head, values) = self.forward_rows(obs)?;
+        let log_std: Vec<f32> = match &self.log_std {
+            Some(t) => t.as_tensor().to_vec1()?,
             None => Vec::new(),
         };
         let width = self.action_width();
@@ -294,36 +302,36 @@ impl ActorCritic {
     /// probabilities (Bernoulli: sigmoid of each logit; categorical: softmax) or, for Gaussian
     /// policies, the means followed by the standard deviations; and V(s).
     pub fn distribution(&self, obs: &[f32]) -> Result<(Vec<Vec<f32>>, Vec<f32>)> {
-        let batch = obs.len() / self.obs_dim;
-        let x = Tensor::from_slice(obs, (batch, self.obs_dim), &Device::Cpu)?;
-        let (head, value) = self.infer.forward(&x)?;
-        let params = match self.kind {
-            DistKind::Bernoulli => candle_nn::ops::sigmoid(&head)?,
-            DistKind::Categorical => candle_nn::ops::softmax_last_dim(&head)?,
-            DistKind::Gaussian => {
-                let std = self
-                    .infer
-                    .log_std
-                    .as_ref()
-                    .expect("a Gaussian head has a log-std")
-                    .clamp(
-                        super::distributions::LOG_STD_RANGE.0,
-                        super::distributions::LOG_STD_RANGE.1,
-                    )?
-                    .exp()?
-                    .unsqueeze(0)?
-                    .broadcast_as(head.shape())?;
-                Tensor::cat(&[&head, &std], 1)?
-            }
+        let (head, values) = self.forward_rows(obs)?;
+        let k = self.actor.out_dim();
+        let std: Vec<f32> = match &self.log_std {
+            Some(t) => t
+                .as_tensor()
+                .to_vec1::<f32>()?
+                .iter()
+                .map(|l| l.clamp(LOG_STD_RANGE.0, LOG_STD_RANGE.1).exp())
+                .collect(),
+            None => Vec::new(),
         };
-        Ok((params.to_vec2()?, value.to_vec1()?))
+        let rows = head
+            .chunks(k)
+            .map(|row| match self.kind {
+                DistKind::Bernoulli => row.iter().map(|&l| 1.0 / (1.0 + (-l).exp())).collect(),
+                DistKind::Categorical => {
+                    let max = row.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+                    let e: Vec<f32> = row.iter().map(|l| (l - max).exp()).collect();
+                    let sum: f32 = e.iter().sum();
+                    e.iter().map(|v| v / sum).collect()
+                }
+                DistKind::Gaussian => row.iter().chain(&std).copied().collect(),
+            })
+            .collect();
+        Ok((rows, values))
     }
 
     /// V(s) for normalised observations, outside the graph.
     pub fn values(&self, obs: &[f32]) -> Result<Vec<f32>> {
-        let batch = obs.len() / self.obs_dim;
-        let x = Tensor::from_slice(obs, (batch, self.obs_dim), &Device::Cpu)?;
-        self.infer.forward(&x)?.1.to_vec1()
+        Ok(self.forward_rows(obs)?.1)
     }
 
     /// Clips sampled actions to the action space's bounds (Gaussian policies), in place.
@@ -337,18 +345,52 @@ impl ActorCritic {
         }
     }
 
-    /// Every trainable variable, in name order.
+    /// The networks with the name prefix of their tensors, in name order.
+    fn nets(&self) -> Vec<&Mlp> {
+        let mut nets = vec![&self.actor];
+        nets.extend(self.trunk.as_ref());
+        nets.push(&self.critic);
+        nets
+    }
+
+    /// Every trainable variable: one flat vector per network, and the Gaussian log-std.
     pub fn vars(&self) -> Vec<Var> {
-        self.params.values().cloned().collect()
+        let mut vars = self.actor_vars();
+        vars.push(self.critic.var().clone());
+        vars
     }
 
     /// The variables of the policy alone (for optimisers that must not touch the critic).
     pub fn actor_vars(&self) -> Vec<Var> {
-        self.params
-            .iter()
-            .filter(|(name, _)| !name.starts_with("value."))
-            .map(|(_, v)| v.clone())
-            .collect()
+        let mut vars = vec![self.actor.var().clone()];
+        vars.extend(self.log_std.iter().cloned());
+        vars.extend(self.trunk.as_ref().map(|t| t.var().clone()));
+        vars
+    }
+
+    /// Number of trainable parameters.
+    pub fn num_params(&self) -> usize {
+        self.vars().iter().map(|v| v.elem_count()).sum()
+    }
+
+    /// The gradient in `grads` of every named parameter tensor, shaped like it (missing ones are
+    /// left out).
+    pub fn named_gradients(&self, grads: &GradStore) -> Result<Vec<(String, Tensor)>> {
+        let mut out = Vec::new();
+        for net in self.nets() {
+            if let Some(g) = grads.get(net.var().as_tensor()) {
+                for slot in net.slots() {
+                    out.push((slot.name.clone(), Mlp::slice(g, slot)?));
+                }
+            }
+        }
+        if let Some(ls) = &self.log_std {
+            if let Some(g) = grads.get(ls.as_tensor()) {
+                out.push((LOG_STD_NAME.to_string(), g.clone()));
+            }
+        }
+        out.sort_by(|a, b| a.0.cmp(&b.0));
+        Ok(out)
     }
 
     /// The forward pass as data: enough for another tool to rebuild it without flightschool.
@@ -361,10 +403,10 @@ impl ActorCritic {
         json!({
             "obs_dim": self.obs_dim,
             "obs_norm": obs_norm,
-            "trunk": self.train.trunk.as_ref().map(Mlp::describe),
-            "policy": self.train.actor.describe(),
-            "value": self.train.critic.describe(),
-            "log_std": self.train.log_std.as_ref().map(|_| "policy.log_std"),
+            "trunk": self.trunk.as_ref().map(Mlp::describe),
+            "policy": self.actor.describe(),
+            "value": self.critic.describe(),
+            "log_std": self.log_std.as_ref().map(|_| LOG_STD_NAME),
             "input": "h = trunk(obs_normalised) if trunk else obs_normalised; \
                       head = policy(h); value = value(h)",
             "head": match self.kind {
@@ -376,13 +418,19 @@ impl ActorCritic {
         })
     }
 
-    /// Every tensor a checkpoint stores: the variables and the normaliser's statistics.
+    /// Every tensor a checkpoint stores: the parameters by state-dict name and the normaliser's
+    /// statistics, sorted by name.
     pub fn named_tensors(&self) -> Result<Vec<(String, Tensor)>> {
-        let mut out: Vec<(String, Tensor)> = self
-            .params
-            .iter()
-            .map(|(k, v)| (k.clone(), v.as_tensor().detach()))
-            .collect();
+        let mut out: Vec<(String, Tensor)> = Vec::new();
+        for net in self.nets() {
+            for slot in net.slots() {
+                let t = Mlp::slice(net.var().as_tensor(), slot)?.contiguous()?;
+                out.push((slot.name.clone(), t));
+            }
+        }
+        if let Some(ls) = &self.log_std {
+            out.push((LOG_STD_NAME.to_string(), ls.as_tensor().detach()));
+        }
         if let Some(n) = &self.obs_norm {
             let f = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
             let d = n.mean.len();
@@ -406,19 +454,23 @@ impl ActorCritic {
     /// Shapes of the tensors [`Self::named_tensors`] produces, by name.
     pub fn expected_shapes(&self) -> Vec<(String, Vec<usize>)> {
         let mut out: Vec<(String, Vec<usize>)> = self
-            .params
-            .iter()
-            .map(|(k, v)| (k.clone(), v.as_tensor().dims().to_vec()))
+            .nets()
+            .into_iter()
+            .flat_map(|n| n.slots().iter().map(|s| (s.name.clone(), s.shape.clone())))
             .collect();
+        if let Some(ls) = &self.log_std {
+            out.push((LOG_STD_NAME.to_string(), ls.as_tensor().dims().to_vec()));
+        }
         if self.obs_norm.is_some() {
             out.push(("obs_norm.mean".into(), vec![self.obs_dim]));
             out.push(("obs_norm.var".into(), vec![self.obs_dim]));
             out.push(("obs_norm.count".into(), vec![1]));
         }
+        out.sort_by(|a, b| a.0.cmp(&b.0));
         out
     }
 
-    /// Overwrites a variable or normaliser statistic from `data` (shape already checked).
+    /// Overwrites a parameter tensor or normaliser statistic from `data` (shape already checked).
     pub fn set_tensor(&mut self, name: &str, data: &[f32]) -> Result<()> {
         match name {
             "obs_norm.mean" | "obs_norm.var" | "obs_norm.count" => {
@@ -432,10 +484,17 @@ impl ActorCritic {
                 }
                 Ok(())
             }
+            LOG_STD_NAME => match &self.log_std {
+                Some(ls) => ls.set(&Tensor::from_slice(data, data.len(), &Device::Cpu)?),
+                None => candle_core::bail!("this policy has no {LOG_STD_NAME}"),
+            },
             _ => {
-                let var = &self.params[name];
-                let t = Tensor::from_slice(data, var.as_tensor().dims(), &Device::Cpu)?;
-                var.set(&t)
+                for net in self.nets() {
+                    if net.set(name, data)? {
+                        return Ok(());
+                    }
+                }
+                candle_core::bail!("this policy has no tensor named {name}")
             }
         }
     }

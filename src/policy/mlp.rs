@@ -1,44 +1,15 @@
-//! A candle MLP whose parameters are named like a PyTorch `nn.Sequential`'s state dict.
+//! An MLP whose parameters live in one flat candle variable, with its tensors named like a
+//! PyTorch `nn.Sequential`'s state dict. It runs either as one fused op
+//! ([`super::fused::net`]) or as the plain composition of candle ops over views of the same
+//! storage (the reference path).
 
+use super::fused::net::{net_forward, net_forward_plain, net_forward_rows, NetLayout, NetStep};
 use crate::config::Activation;
-use candle_core::{Device, Result, Tensor, Var, D};
+use candle_core::{Device, Result, Tensor, Var};
 use serde_json::{json, Value};
-use std::collections::BTreeMap;
+use std::sync::Arc;
 
-/// All trainable variables of a policy, by state-dict name (sorted, so order is stable).
-pub type Params = BTreeMap<String, Var>;
-
-/// LayerNorm ε (PyTorch's default).
-pub const LAYER_NORM_EPS: f64 = 1e-5;
-
-/// One module of the sequence.
-#[derive(Debug, Clone)]
-pub enum Layer {
-    /// y = x·Wᵀ + b, with W of shape `[out, in]`.
-    Linear {
-        /// Weight tensor name.
-        weight: String,
-        /// Bias tensor name.
-        bias: String,
-        /// Weight (a variable, or its detached view).
-        w: Tensor,
-        /// Bias.
-        b: Tensor,
-    },
-    /// LayerNorm over the last dimension, built from primitive ops so that it has a backward.
-    LayerNorm {
-        /// Scale tensor name.
-        weight: String,
-        /// Shift tensor name.
-        bias: String,
-        /// Scale.
-        w: Tensor,
-        /// Shift.
-        b: Tensor,
-    },
-    /// Elementwise activation.
-    Act(Activation),
-}
+pub use super::fused::net::LAYER_NORM_EPS_F64;
 
 /// How one linear layer's initial values are drawn.
 pub type InitFn<'a> = dyn FnMut(usize, usize, bool) -> (Vec<f32>, Vec<f32>) + 'a;
@@ -58,30 +29,45 @@ pub struct MlpSpec<'a> {
     pub layer_norm: bool,
 }
 
-/// A sequence of layers.
-#[derive(Debug, Clone)]
-pub struct Mlp {
-    layers: Vec<Layer>,
+/// One named tensor inside the flat parameter vector.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Slot {
+    /// State-dict name (`policy.0.weight`).
+    pub name: String,
+    /// Offset in the flat vector.
+    pub offset: usize,
+    /// Shape.
+    pub shape: Vec<usize>,
 }
 
-fn new_var(params: &mut Params, name: String, data: Vec<f32>, shape: &[usize]) -> Result<Tensor> {
-    let var = Var::from_tensor(&Tensor::from_vec(data, shape, &Device::Cpu)?)?;
-    let t = var.as_tensor().clone();
-    params.insert(name, var);
-    Ok(t)
+impl Slot {
+    /// Number of elements.
+    pub fn len(&self) -> usize {
+        self.shape.iter().product()
+    }
+
+    /// Whether the tensor is empty.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// A sequence of layers over one flat parameter variable.
+#[derive(Debug, Clone)]
+pub struct Mlp {
+    layout: Arc<NetLayout>,
+    params: Var,
+    slots: Vec<Slot>,
+    /// (module index, step) for the metadata description.
+    modules: Vec<(usize, NetStep)>,
 }
 
 impl Mlp {
-    /// Builds `in → hidden… → out` under `prefix` (`policy.0.weight`, …), registering the
-    /// variables in `params`. Hidden linear layers are followed by an optional LayerNorm and the
-    /// activation; with `out = None` the sequence ends after the last hidden activation (a trunk).
-    /// `init(out, in, is_last)` returns the weight (row-major `[out, in]`) and the bias.
-    pub fn build(
-        prefix: &str,
-        spec: &MlpSpec<'_>,
-        params: &mut Params,
-        init: &mut InitFn<'_>,
-    ) -> Result<Mlp> {
+    /// Builds `in → hidden… → out` under `prefix` (`policy.0.weight`, …). Hidden linear layers are
+    /// followed by an optional LayerNorm and the activation; with `out = None` the sequence ends
+    /// after the last hidden activation (a trunk). `init(out, in, is_last)` returns the weight
+    /// (row-major `[out, in]`) and the bias, drawn layer by layer in order.
+    pub fn build(prefix: &str, spec: &MlpSpec<'_>, init: &mut InitFn<'_>) -> Result<Mlp> {
         let MlpSpec {
             in_dim,
             hidden,
@@ -89,129 +75,161 @@ impl Mlp {
             activation,
             layer_norm,
         } = *spec;
-        let mut layers = Vec::new();
+        let act = match activation {
+            Activation::Tanh => NetStep::Tanh,
+            Activation::Relu => NetStep::Relu,
+        };
+        let mut flat: Vec<f32> = Vec::new();
+        let mut steps = Vec::new();
+        let mut slots = Vec::new();
+        let mut modules = Vec::new();
         let mut index = 0;
         let mut width = in_dim;
         let mut sizes: Vec<(usize, bool)> = hidden.iter().map(|&h| (h, false)).collect();
         if let Some(o) = out {
             sizes.push((o, true));
         }
+        let mut push = |name: String, data: Vec<f32>, shape: Vec<usize>, flat: &mut Vec<f32>| {
+            let offset = flat.len();
+            flat.extend(data);
+            slots.push(Slot {
+                name,
+                offset,
+                shape,
+            });
+            offset
+        };
         for (size, is_last) in sizes {
             let (w, b) = init(size, width, is_last);
-            let weight = format!("{prefix}.{index}.weight");
-            let bias = format!("{prefix}.{index}.bias");
-            let wt = new_var(params, weight.clone(), w, &[size, width])?;
-            let bt = new_var(params, bias.clone(), b, &[size])?;
-            layers.push(Layer::Linear {
-                weight,
-                bias,
-                w: wt,
-                b: bt,
-            });
+            let wo = push(format!("{prefix}.{index}.weight"), w, vec![size, width], &mut flat);
+            let bo = push(format!("{prefix}.{index}.bias"), b, vec![size], &mut flat);
+            let step = NetStep::Linear {
+                w: wo,
+                b: bo,
+                inp: width,
+                out: size,
+            };
+            steps.push(step);
+            modules.push((index, step));
             index += 1;
             width = size;
             if is_last {
                 break;
             }
             if layer_norm {
-                let weight = format!("{prefix}.{index}.weight");
-                let bias = format!("{prefix}.{index}.bias");
-                let wt = new_var(params, weight.clone(), vec![1.0; size], &[size])?;
-                let bt = new_var(params, bias.clone(), vec![0.0; size], &[size])?;
-                layers.push(Layer::LayerNorm {
-                    weight,
-                    bias,
-                    w: wt,
-                    b: bt,
-                });
+                let wo = push(format!("{prefix}.{index}.weight"), vec![1.0; size], vec![size], &mut flat);
+                let bo = push(format!("{prefix}.{index}.bias"), vec![0.0; size], vec![size], &mut flat);
+                let step = NetStep::LayerNorm {
+                    w: wo,
+                    b: bo,
+                    size,
+                };
+                steps.push(step);
+                modules.push((index, step));
                 index += 1;
             }
-            layers.push(Layer::Act(activation));
+            steps.push(act);
+            modules.push((index, act));
             index += 1;
         }
-        Ok(Mlp { layers })
+        let layout = NetLayout {
+            steps,
+            in_dim,
+            out_dim: width,
+            n_params: flat.len(),
+        };
+        layout.validate().map_err(candle_core::Error::Msg)?;
+        let n = flat.len();
+        Ok(Mlp {
+            layout: Arc::new(layout),
+            params: Var::from_tensor(&Tensor::from_vec(flat, n, &Device::Cpu)?)?,
+            slots,
+            modules,
+        })
     }
 
-    /// The same network reading the same storage, outside the autograd graph (for rollouts).
-    pub fn detached(&self) -> Mlp {
-        let layers = self
-            .layers
-            .iter()
-            .map(|l| match l {
-                Layer::Linear { weight, bias, w, b } => Layer::Linear {
-                    weight: weight.clone(),
-                    bias: bias.clone(),
-                    w: w.detach(),
-                    b: b.detach(),
-                },
-                Layer::LayerNorm { weight, bias, w, b } => Layer::LayerNorm {
-                    weight: weight.clone(),
-                    bias: bias.clone(),
-                    w: w.detach(),
-                    b: b.detach(),
-                },
-                Layer::Act(a) => Layer::Act(*a),
-            })
-            .collect();
-        Mlp { layers }
+    /// The flat parameter variable (what the optimiser steps).
+    pub fn var(&self) -> &Var {
+        &self.params
     }
 
-    /// Forward pass on a `[batch, in]` tensor.
-    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let mut h = x.clone();
-        for layer in &self.layers {
-            h = match layer {
-                Layer::Linear { w, b, .. } => h.matmul(&w.t()?)?.broadcast_add(b)?,
-                Layer::LayerNorm { w, b, .. } => layer_norm(&h, w, b)?,
-                Layer::Act(Activation::Relu) => h.relu()?,
-                Layer::Act(Activation::Tanh) => tanh(&h)?,
-            };
+    /// The named tensors inside the flat vector, in layer order.
+    pub fn slots(&self) -> &[Slot] {
+        &self.slots
+    }
+
+    /// Output width.
+    pub fn out_dim(&self) -> usize {
+        self.layout.out_dim
+    }
+
+    /// Forward pass on a `[batch, in]` tensor in the autograd graph: one fused op, or the plain
+    /// composition of candle ops when `fused` is off.
+    pub fn forward(&self, x: &Tensor, fused: bool) -> Result<Tensor> {
+        if fused {
+            net_forward(&self.layout, x, self.params.as_tensor())
+        } else {
+            net_forward_plain(&self.layout, x, self.params.as_tensor())
         }
-        Ok(h)
+    }
+
+    /// Forward pass on raw rows outside the graph (rollouts and evaluation); `fused` off runs the
+    /// plain composition on a detached view.
+    pub fn forward_rows(&self, x: &[f32], fused: bool) -> Result<Vec<f32>> {
+        if fused {
+            net_forward_rows(&self.layout, self.params.as_tensor(), x)
+        } else {
+            let batch = x.len() / self.layout.in_dim.max(1);
+            let xt = Tensor::from_slice(x, (batch, self.layout.in_dim), &Device::Cpu)?;
+            net_forward_plain(&self.layout, &xt, &self.params.as_tensor().detach())?
+                .flatten_all()?
+                .to_vec1()
+        }
+    }
+
+    /// Tensor `slot` of `flat` (the parameters or their gradient), shaped, outside the graph.
+    pub fn slice(flat: &Tensor, slot: &Slot) -> Result<Tensor> {
+        flat.detach().narrow(0, slot.offset, slot.len())?.reshape(slot.shape.as_slice())
+    }
+
+    /// Overwrites the tensor named `name` with `data` (its length already checked); false when
+    /// this network has no such tensor.
+    pub fn set(&self, name: &str, data: &[f32]) -> Result<bool> {
+        let Some(slot) = self.slots.iter().find(|s| s.name == name) else {
+            return Ok(false);
+        };
+        let mut all: Vec<f32> = self.params.as_tensor().to_vec1()?;
+        all[slot.offset..slot.offset + slot.len()].copy_from_slice(data);
+        let n = all.len();
+        self.params.set(&Tensor::from_vec(all, n, &Device::Cpu)?)?;
+        Ok(true)
     }
 
     /// The layers in order, for checkpoint metadata (enough to rebuild the forward pass).
     pub fn describe(&self) -> Value {
-        let mut index = 0;
+        let name = |off: usize| {
+            self.slots
+                .iter()
+                .find(|s| s.offset == off)
+                .map(|s| s.name.clone())
+                .unwrap_or_default()
+        };
         let items: Vec<Value> = self
-            .layers
+            .modules
             .iter()
-            .map(|l| {
-                let v = match l {
-                    Layer::Linear {
-                        weight, bias, w, ..
-                    } => {
-                        let (o, i) = w.dims2().unwrap_or((0, 0));
-                        json!({"index": index, "type": "linear", "in": i, "out": o,
-                               "weight": weight, "bias": bias})
-                    }
-                    Layer::LayerNorm {
-                        weight, bias, w, ..
-                    } => {
-                        json!({"index": index, "type": "layer_norm", "size": w.dims1().unwrap_or(0),
-                               "eps": LAYER_NORM_EPS, "weight": weight, "bias": bias})
-                    }
-                    Layer::Act(a) => json!({"index": index, "type": "activation",
-                                            "activation": a.as_str()}),
-                };
-                index += 1;
-                v
+            .map(|&(index, step)| match step {
+                NetStep::Linear { w, b, inp, out } => {
+                    json!({"index": index, "type": "linear", "in": inp, "out": out,
+                           "weight": name(w), "bias": name(b)})
+                }
+                NetStep::LayerNorm { w, b, size } => {
+                    json!({"index": index, "type": "layer_norm", "size": size,
+                           "eps": LAYER_NORM_EPS_F64, "weight": name(w), "bias": name(b)})
+                }
+                NetStep::Tanh => json!({"index": index, "type": "activation", "activation": "tanh"}),
+                NetStep::Relu => json!({"index": index, "type": "activation", "activation": "relu"}),
             })
             .collect();
         Value::Array(items)
     }
-}
-
-/// tanh as one fused op (see [`super::fast_tanh`]).
-pub fn tanh(x: &Tensor) -> Result<Tensor> {
-    super::fast_tanh::tanh(x)
-}
-
-/// LayerNorm over the last dimension from differentiable primitives.
-pub fn layer_norm(x: &Tensor, w: &Tensor, b: &Tensor) -> Result<Tensor> {
-    let mean = x.mean_keepdim(D::Minus1)?;
-    let centred = x.broadcast_sub(&mean)?;
-    let var = centred.sqr()?.mean_keepdim(D::Minus1)?;
-    let normed = centred.broadcast_div(&(var + LAYER_NORM_EPS)?.sqrt()?)?;
-    normed.broadcast_mul(w)?.broadcast_add(b)
 }

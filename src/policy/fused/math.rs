@@ -32,11 +32,40 @@ pub fn tanh(a: f32) -> f32 {
     }
 }
 
-/// Applies [`tanh`] to every element in place.
+/// Applies [`tanh`] to every element in place, with the widest vector instructions the CPU has
+/// (chosen at run time; every path computes the same bits, since no multiply-add is fused).
 pub fn tanh_in_place(v: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F, checked just above.
+            return unsafe { tanh_in_place_avx512(v) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { tanh_in_place_avx2(v) };
+        }
+    }
+    tanh_loop(v)
+}
+
+#[inline(always)]
+fn tanh_loop(v: &mut [f32]) {
     for x in v.iter_mut() {
         *x = tanh(*x);
     }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn tanh_in_place_avx512(v: &mut [f32]) {
+    tanh_loop(v)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn tanh_in_place_avx2(v: &mut [f32]) {
+    tanh_loop(v)
 }
 
 /// ReLU in place.

@@ -7,8 +7,10 @@ use super::math;
 use candle_core::{CpuStorage, CustomOp2, Layout, Result, Shape, Tensor};
 use std::sync::{Arc, Mutex};
 
-/// LayerNorm ε (PyTorch's default).
-pub const LAYER_NORM_EPS: f32 = 1e-5;
+/// LayerNorm ε (PyTorch's default), as written in checkpoint metadata.
+pub const LAYER_NORM_EPS_F64: f64 = 1e-5;
+/// LayerNorm ε as the kernels use it.
+pub const LAYER_NORM_EPS: f32 = LAYER_NORM_EPS_F64 as f32;
 
 /// One step of a network, with the offsets of its parameters in the flat vector.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,0 +1,142 @@
+//! Adam and RMSprop as one pass over each flat parameter vector, with the global gradient-norm
+//! clip folded into the same pass. Same update rules as candle-optimisers' `Adam` (with
+//! decoupled weight decay) and `RMSprop` — PyTorch's semantics, ε outside the square root — to
+//! float rounding (`x·x` and `sqrt` where they call `powf`); the tests step both side by side.
+
+use crate::policy::fused::kernels::with_f32;
+use candle_core::backprop::GradStore;
+use candle_core::{Result, Tensor, Var};
+
+/// The update rule and its running statistics.
+#[derive(Debug, Clone)]
+enum Rule {
+    Adam {
+        beta_1: f64,
+        beta_2: f64,
+        /// Decoupled weight decay (AdamW), 0 = none.
+        weight_decay: f64,
+        /// First moments, one vector per variable.
+        m: Vec<Vec<f32>>,
+        /// Second moments.
+        v: Vec<Vec<f32>>,
+        /// Steps taken, counting this one (starts at 1 as in candle-optimisers).
+        t: f64,
+    },
+    RmsProp {
+        alpha: f64,
+        /// Running mean of squared gradients.
+        v: Vec<Vec<f32>>,
+    },
+}
+
+/// A fused optimiser over a few flat variables.
+#[derive(Debug, Clone)]
+pub struct FusedOptimizer {
+    vars: Vec<Var>,
+    lr: f64,
+    eps: f64,
+    rule: Rule,
+}
+
+impl FusedOptimizer {
+    /// Adam (β 0.9, 0.999) with ε and decoupled weight decay (0 = plain Adam).
+    pub fn adam(vars: Vec<Var>, lr: f64, eps: f64, weight_decay: f64) -> FusedOptimizer {
+        let zeros = |vars: &[Var]| vars.iter().map(|v| vec![0.0; v.elem_count()]).collect();
+        FusedOptimizer {
+            rule: Rule::Adam {
+                beta_1: 0.9,
+                beta_2: 0.999,
+                weight_decay,
+                m: zeros(&vars),
+                v: zeros(&vars),
+                t: 1.0,
+            },
+            vars,
+            lr,
+            eps,
+        }
+    }
+
+    /// RMSprop with smoothing `alpha` and ε outside the square root.
+    pub fn rmsprop(vars: Vec<Var>, lr: f64, alpha: f64, eps: f64) -> FusedOptimizer {
+        let v = vars.iter().map(|v| vec![0.0; v.elem_count()]).collect();
+        FusedOptimizer {
+            rule: Rule::RmsProp { alpha, v },
+            vars,
+            lr,
+            eps,
+        }
+    }
+
+    /// Sets the learning rate.
+    pub fn set_lr(&mut self, lr: f64) {
+        self.lr = lr;
+    }
+
+    /// Global L2 norm of the variables' gradients in `grads`.
+    pub fn grad_norm(&self, grads: &GradStore) -> Result<f32> {
+        let mut total = 0.0f64;
+        for var in &self.vars {
+            if let Some(g) = grads.get(var.as_tensor()) {
+                total += with_f32(g, "grad-norm", |g| {
+                    g.iter().map(|&x| (x * x) as f64).sum::<f64>()
+                })?;
+            }
+        }
+        Ok(total.sqrt() as f32)
+    }
+
+    /// One step on `grads`, each gradient first scaled by `coef` when `coef < 1` (the clip).
+    pub fn step(&mut self, grads: &GradStore, coef: f32) -> Result<()> {
+        let lr = self.lr as f32;
+        let eps = self.eps as f32;
+        for (i, var) in self.vars.iter().enumerate() {
+            let Some(grad) = grads.get(var.as_tensor()) else {
+                continue;
+            };
+            let mut theta: Vec<f32> = var.as_tensor().flatten_all()?.to_vec1()?;
+            with_f32(grad, "fused-optimizer", |g| match &mut self.rule {
+                Rule::Adam {
+                    beta_1,
+                    beta_2,
+                    weight_decay,
+                    m,
+                    v,
+                    t,
+                } => {
+                    let (b1, b2) = (*beta_1 as f32, *beta_2 as f32);
+                    let (c1, c2) = ((1.0 - *beta_1) as f32, (1.0 - *beta_2) as f32);
+                    let hat_1 = (1.0 / (1.0 - beta_1.powf(*t))) as f32;
+                    let hat_2 = (1.0 / (1.0 - beta_2.powf(*t))) as f32;
+                    let decay = (self.lr.mul_add(-*weight_decay, 1.0)) as f32;
+                    let decays = *weight_decay > 0.0;
+                    for (((th, &g), m), v) in theta.iter_mut().zip(g).zip(&mut m[i]).zip(&mut v[i])
+                    {
+                        let g = if coef < 1.0 { g * coef } else { g };
+                        if decays {
+                            *th *= decay;
+                        }
+                        *m = b1 * *m + c1 * g;
+                        *v = b2 * *v + c2 * (g * g);
+                        let m_hat = *m * hat_1;
+                        let v_hat = *v * hat_2;
+                        *th -= (m_hat * lr) / (v_hat.sqrt() + eps);
+                    }
+                }
+                Rule::RmsProp { alpha, v } => {
+                    let (a, c) = (*alpha as f32, (1.0 - *alpha) as f32);
+                    for ((th, &g), v) in theta.iter_mut().zip(g).zip(&mut v[i]) {
+                        let g = if coef < 1.0 { g * coef } else { g };
+                        *v = a * *v + c * (g * g);
+                        *th -= lr * (g / (v.sqrt() + eps));
+                    }
+                }
+            })?;
+            var.set(&Tensor::from_vec(theta, var.shape(), var.device())?)?;
+        }
+        if let Rule::Adam { t, .. } = &mut self.rule {
+            *t += 1.0;
+        }
+        Ok(())
+    }
+}
