@@ -141,11 +141,60 @@ pub fn train_throughput(config: &Config, updates: usize) -> Result<TrainBench> {
     })
 }
 
-/// Runs the whole suite for `config` and prints it as a Markdown table.
+/// One training configuration the suite compares: the fused or plain path on some threads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Variant {
+    /// Fused ops (`train.fused`).
+    pub fused: bool,
+    /// Gradient threads (`train.threads`).
+    pub threads: usize,
+}
+
+impl Variant {
+    /// Column label.
+    pub fn label(&self) -> String {
+        let path = if self.fused { "fused" } else { "plain" };
+        let t = if self.threads == 1 {
+            "thread"
+        } else {
+            "threads"
+        };
+        format!("{path}, {} {t}", self.threads)
+    }
+
+    /// `config` run this way.
+    pub fn apply(&self, config: &Config) -> Config {
+        let mut c = config.clone();
+        c.train.fused = self.fused;
+        c.train.threads = self.threads;
+        c
+    }
+}
+
+/// The variants `bench` compares: fused on one and two threads, and the plain reference.
+pub const VARIANTS: [Variant; 3] = [
+    Variant {
+        fused: true,
+        threads: 1,
+    },
+    Variant {
+        fused: true,
+        threads: 2,
+    },
+    Variant {
+        fused: false,
+        threads: 1,
+    },
+];
+
+/// Runs the whole suite for `config` and prints it as Markdown tables: the world alone, then
+/// the policy forward, the update and end-to-end training for each of [`VARIANTS`] side by side,
+/// then where the training time goes on each path. Returns the rows (`name [variant]`).
 pub fn run_and_print(config: &Config, updates: usize) -> Result<Vec<BenchRow>> {
     let budget = Duration::from_millis(1500);
     let world = config.env.name.as_str();
     let n = config.env.num_envs;
+    let algo = config.train.algo.as_str();
     let mut rows = vec![
         BenchRow {
             name: format!("{world} world alone, 1 world"),
@@ -163,62 +212,103 @@ pub fn run_and_print(config: &Config, updates: usize) -> Result<Vec<BenchRow>> {
             unit: "env steps/s",
         },
     ];
-    let acts = act_throughput(config, n, budget)?;
-    rows.push(BenchRow {
-        name: format!("policy forward + sampling, batch {n}"),
-        per_second: acts * n as f64,
-        unit: "env steps/s",
-    });
-    let t = train_throughput(config, updates)?;
-    let p = &t.profile;
-    let update_time = p.loss_forward + p.backward + p.grad_clip + p.optimizer;
-    let secs = |d: Duration| d.as_secs_f64();
-    rows.push(BenchRow {
-        name: format!("{} update alone", config.train.algo.as_str()),
-        per_second: t.env_steps as f64 / secs(update_time).max(1e-9),
-        unit: "env steps/s",
-    });
-    rows.push(BenchRow {
-        name: format!(
-            "{} training end to end ({} env steps)",
-            config.train.algo.as_str(),
-            t.env_steps
-        ),
-        per_second: t.env_steps as f64 / secs(t.wall),
-        unit: "env steps/s",
-    });
-    if let Some(cpu) = t.cpu {
-        rows.push(BenchRow {
-            name: format!(
-                "{} training end to end, per CPU-second",
-                config.train.algo.as_str()
-            ),
-            per_second: t.env_steps as f64 / secs(cpu).max(1e-9),
-            unit: "env steps/CPU-s",
-        });
-    }
     println!("| benchmark | throughput |");
     println!("|---|---:|");
     for r in &rows {
         println!("| {} | {:.0} {} |", r.name, r.per_second, r.unit);
     }
-    let total = secs(t.wall);
-    let other = (total
-        - secs(p.physics + p.policy_act + p.loss_forward + p.backward + p.grad_clip + p.optimizer))
-    .max(0.0);
+    let secs = |d: Duration| d.as_secs_f64();
+    let mut columns: Vec<(Variant, Vec<(String, f64, &'static str)>, TrainBench)> = Vec::new();
+    for v in VARIANTS {
+        let c = v.apply(config);
+        let acts = act_throughput(&c, n, budget)?;
+        let t = train_throughput(&c, updates)?;
+        let p = &t.profile;
+        let update_time = p.loss_forward + p.backward + p.grad_clip + p.optimizer;
+        let mut cells = vec![
+            (
+                format!("policy forward + sampling, batch {n}"),
+                acts * n as f64,
+                "env steps/s",
+            ),
+            (
+                format!("{algo} update alone"),
+                t.env_steps as f64 / secs(update_time).max(1e-9),
+                "env steps/s",
+            ),
+            (
+                format!("{algo} training end to end ({} env steps)", t.env_steps),
+                t.env_steps as f64 / secs(t.wall),
+                "env steps/s",
+            ),
+        ];
+        if let Some(cpu) = t.cpu {
+            cells.push((
+                format!("{algo} training end to end, per CPU-second"),
+                t.env_steps as f64 / secs(cpu).max(1e-9),
+                "env steps/CPU-s",
+            ));
+        }
+        columns.push((v, cells, t));
+    }
     println!();
-    println!("| where end-to-end training time goes | share |");
-    println!("|---|---:|");
-    for (name, d) in [
-        ("physics (rapier, world stepping)", secs(p.physics)),
-        ("policy forward + sampling in rollouts", secs(p.policy_act)),
-        ("loss forward in updates", secs(p.loss_forward)),
-        ("backward", secs(p.backward)),
-        ("gradient-norm clipping", secs(p.grad_clip)),
-        ("optimiser step", secs(p.optimizer)),
-        ("other (GAE, buffers, logging)", other),
-    ] {
-        println!("| {name} | {:.1}% |", 100.0 * d / total);
+    print!("| training |");
+    for (v, _, _) in &columns {
+        print!(" {} |", v.label());
+    }
+    println!();
+    println!("|---|{}", "---:|".repeat(columns.len()));
+    for (k, (name, _, unit)) in columns[0].1.iter().enumerate() {
+        print!("| {name} ({unit}) |");
+        for (v, cells, _) in &columns {
+            let value = cells.get(k).map(|c| c.1).unwrap_or(f64::NAN);
+            print!(" {value:.0} |");
+            rows.push(BenchRow {
+                name: format!("{name} [{}]", v.label()),
+                per_second: value,
+                unit,
+            });
+        }
+        println!();
+    }
+    println!();
+    print!("| where end-to-end training time goes |");
+    for (v, _, _) in &columns {
+        print!(" {} |", v.label());
+    }
+    println!();
+    println!("|---|{}", "---:|".repeat(columns.len()));
+    let shares: Vec<Vec<(&str, f64)>> = columns
+        .iter()
+        .map(|(_, _, t)| {
+            let p = &t.profile;
+            let total = secs(t.wall);
+            let known = secs(
+                p.physics + p.policy_act + p.loss_forward + p.backward + p.grad_clip + p.optimizer,
+            );
+            vec![
+                ("physics (rapier, world stepping)", secs(p.physics) / total),
+                (
+                    "policy forward + sampling in rollouts",
+                    secs(p.policy_act) / total,
+                ),
+                ("loss forward in updates", secs(p.loss_forward) / total),
+                ("backward", secs(p.backward) / total),
+                ("gradient-norm clipping", secs(p.grad_clip) / total),
+                ("optimiser step", secs(p.optimizer) / total),
+                (
+                    "other (GAE, buffers, threads, logging)",
+                    (total - known).max(0.0) / total,
+                ),
+            ]
+        })
+        .collect();
+    for (k, (name, _)) in shares[0].iter().enumerate() {
+        print!("| {name} |");
+        for col in &shares {
+            print!(" {:.1}% |", 100.0 * col[k].1);
+        }
+        println!();
     }
     Ok(rows)
 }

@@ -4,11 +4,11 @@
 
 use candle_core::{Device, Tensor, Var, D};
 use flightschool::policy::distributions::{DistKind, LOG_STD_RANGE};
-use flightschool::policy::loss::plain_policy_loss;
 use flightschool::policy::fused::{
     net::net_forward_plain, net_forward, policy_loss, LossData, LossSpec, NetLayout, NetStep,
     Surrogate, ValueTerm,
 };
+use flightschool::policy::loss::plain_policy_loss;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
@@ -612,4 +612,60 @@ fn fused_network_passes_gradients_to_its_input() {
     let (pt_, ph_) = run(false);
     assert!(rel_err(&ft, &as_f64(&pt_)) < TOL);
     assert!(rel_err(&fh, &as_f64(&ph_)) < TOL);
+}
+
+/// Steps the fused optimiser and candle-optimisers' side by side on the same losses (with the
+/// gradient clip active on some steps) and compares the parameters after every step.
+#[test]
+fn fused_optimisers_step_like_candle_optimisers() {
+    use flightschool::algos::optim::Optim;
+    let dev = &Device::Cpu;
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let init_a = random(&mut rng, 300, 1.0);
+    let init_b = random(&mut rng, 7, 1.0);
+    let targets = random(&mut rng, 300, 2.0);
+    type Make = fn(Vec<Var>, bool) -> Optim;
+    let makers: [(&str, Make); 3] = [
+        ("adam", |v, f| Optim::adam(v, 1e-2, 1e-5, 0.0, f).unwrap()),
+        ("adamw", |v, f| Optim::adam(v, 1e-3, 1e-8, 0.01, f).unwrap()),
+        ("rmsprop", |v, f| {
+            Optim::rmsprop(v, 7e-3, 0.99, 1e-5, f).unwrap()
+        }),
+    ];
+    for (name, make) in makers {
+        let run = |fused: bool| -> Vec<Vec<f32>> {
+            let a = Var::from_slice(&init_a, 300, dev).unwrap();
+            let b = Var::from_slice(&init_b, 7, dev).unwrap();
+            let vars = vec![a.clone(), b.clone()];
+            let mut opt = make(vars.clone(), fused);
+            let t = Tensor::from_slice(&targets, 300, dev).unwrap();
+            let mut history = Vec::new();
+            for step in 0..8 {
+                opt.set_lr(if step < 4 { 1e-2 } else { 5e-3 });
+                let loss = ((a.as_tensor() - &t)
+                    .unwrap()
+                    .sqr()
+                    .unwrap()
+                    .sum_all()
+                    .unwrap()
+                    + b.as_tensor().powf(4.0).unwrap().sum_all().unwrap())
+                .unwrap();
+                // A large norm on the first steps (clipped), a small cap later.
+                let cap = if step % 2 == 0 { 0.5 } else { 1e6 };
+                opt.backward_clip_step(&loss, &vars, cap).unwrap();
+                history.push(vec1(a.as_tensor()));
+                history.push(vec1(b.as_tensor()));
+            }
+            history
+        };
+        let (fused, plain) = (run(true), run(false));
+        for (k, (f, p)) in fused.iter().zip(&plain).enumerate() {
+            let e = rel_err(f, &as_f64(p));
+            assert!(
+                e < 1e-6,
+                "{name}: step {} parameters differ by {e:e}",
+                k / 2
+            );
+        }
+    }
 }

@@ -1,7 +1,14 @@
 //! Learning tests: small seeded runs of bounded length must land the drone on held-out
 //! episodes (deterministic actions) far more often than a uniformly random policy does.
-//! Measured when written (random policy 0.6% on these episodes): REINFORCE 11.5% after 200k
-//! steps, PPO 70% after 400k (its learning rate decays to 0 over those 400k), A2C 31.5% after 700k.
+//! Random policy: 0.6% landed on these episodes, mean return −123 ± 27.
+//!
+//! Budgets sit past the steep part of each learning curve, where the outcome no longer hinges
+//! on float rounding (runs that differ only in rounding track each other for ~20 updates and then
+//! part ways). PPO landed 0–52% over seeds 1–3 after 400k steps but 30–98% after 800k (its
+//! learning rate decays to 0 over the run); REINFORCE's landing rate is noisy at any small
+//! budget (1.5–15.5% after 200k for two runs that differ in rounding only; 0–7% over seeds 1–3
+//! after 300k), so its test asserts the held-out return, which every one of those beat random's
+//! by 99 or more. A2C 31.5% after 700k.
 
 mod common;
 
@@ -30,18 +37,80 @@ fn trained_and_random(file: &str, steps: u64) -> (f64, f64) {
     (trained, random)
 }
 
+/// Mean held-out return of a uniformly random policy on the config's evaluation episodes.
+fn random_return(config: &Config) -> f64 {
+    let opts = EvalOptions {
+        episodes: 1000,
+        seed: config.train.seed.wrapping_add(1),
+        stochastic: true,
+        num_envs: 16,
+    };
+    let results = run_random_episodes(config, &opts).unwrap();
+    results.iter().map(|r| r.ret as f64).sum::<f64>() / results.len() as f64
+}
+
 #[test]
-fn reinforce_lands_five_times_as_often_as_random() {
-    let (trained, random) = trained_and_random("landing2d-reinforce.toml", 200_000);
+fn reinforce_learns_far_past_random() {
+    let config = common::shipped_config("landing2d-reinforce.toml", 200_000, 200);
+    let report = common::train_in_temp(&config, "learn-reinforce");
+    let (trained, random) = (report.final_eval.mean_return, random_return(&config));
+    let landed = report.final_eval.success_rate;
+    eprintln!(
+        "REINFORCE 200k: held-out return {trained:.1} (landed {landed:.3}), random {random:.1}"
+    );
     assert!(
-        trained >= (5.0 * random).max(0.02),
-        "REINFORCE landed {trained}, random {random}"
+        trained >= random + 60.0,
+        "REINFORCE held-out return {trained}, random {random}"
     );
 }
 
 #[test]
+fn fused_and_plain_paths_learn_alike() {
+    // The same run on both paths: identical weights and data, sums in another order. They agree
+    // to float rounding for the first updates, then part ways as any two chaotic runs do, and
+    // both must have learned.
+    let steps = 300_000;
+    let run = |fused: bool| {
+        let mut config = common::shipped_config("landing2d-ppo.toml", steps, 200);
+        config.train.fused = fused;
+        common::train_in_temp(&config, &format!("learn-fused-{fused}"))
+    };
+    let (fused, plain) = (run(true), run(false));
+    for (f, p) in fused.rows.iter().zip(&plain.rows).take(5) {
+        let close = |a: f32, b: f32| (a - b).abs() <= 1e-3 * b.abs().max(1e-3);
+        assert_eq!(
+            f.episodes, p.episodes,
+            "update at {} env steps",
+            f.env_steps
+        );
+        for (name, a, b) in [
+            ("policy_loss", f.stats.policy_loss, p.stats.policy_loss),
+            ("value_loss", f.stats.value_loss, p.stats.value_loss),
+            ("entropy", f.stats.entropy, p.stats.entropy),
+            ("approx_kl", f.stats.approx_kl, p.stats.approx_kl),
+            ("grad_norm", f.stats.grad_norm, p.stats.grad_norm),
+        ] {
+            assert!(
+                close(a, b),
+                "{name} at {} env steps: fused {a}, plain {b}",
+                f.env_steps
+            );
+        }
+    }
+    let random = random_return(&common::shipped_config("landing2d-ppo.toml", steps, 200));
+    for (path, r) in [("fused", &fused), ("plain", &plain)] {
+        let ret = r.final_eval.mean_return;
+        eprintln!("{path}: {steps} env steps → held-out return {ret:.1}, random {random:.1}");
+        assert!(
+            ret >= random + 60.0,
+            "{path} path held-out return {ret}, random {random}"
+        );
+    }
+}
+
+#[test]
 fn ppo_clearly_beats_random() {
-    let (trained, random) = trained_and_random("landing2d-ppo.toml", 400_000);
+    let (trained, random) = trained_and_random("landing2d-ppo.toml", 800_000);
     assert!(
         trained >= (10.0 * random).max(0.10),
         "PPO landed {trained}, random {random}"

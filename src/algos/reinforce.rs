@@ -33,7 +33,13 @@ impl Reinforce {
             Baseline::Mean => policy.actor_vars(),
             Baseline::Value => policy.vars(),
         };
-        let optim = Optim::adam(vars, cfg.learning_rate, 1e-8, cfg.weight_decay, policy.fused)?;
+        let optim = Optim::adam(
+            vars,
+            cfg.learning_rate,
+            1e-8,
+            cfg.weight_decay,
+            policy.fused,
+        )?;
         Ok(Reinforce {
             cfg,
             optim,

@@ -11,9 +11,9 @@ use crate::config::{Init, PolicySection};
 use crate::spaces::ActionSpace;
 use candle_core::backprop::GradStore;
 use candle_core::{Device, Result, Tensor, Var};
-use std::sync::Arc;
 use rand::Rng;
 use serde_json::{json, Value};
+use std::sync::Arc;
 
 /// Actions, their log-probabilities and the value estimates for a batch of observations.
 #[derive(Debug, Clone, Default)]
@@ -231,13 +231,23 @@ impl ActorCritic {
     /// Log-probabilities and entropies `[batch]` of `actions` under head output `head` (the
     /// plain composition).
     pub fn log_prob_entropy(&self, head: &Tensor, actions: &Tensor) -> Result<(Tensor, Tensor)> {
-        log_prob_entropy(self.kind, head, self.log_std.as_ref().map(Var::as_tensor), actions)
+        log_prob_entropy(
+            self.kind,
+            head,
+            self.log_std.as_ref().map(Var::as_tensor),
+            actions,
+        )
     }
 
     /// The policy-gradient loss of `spec` on the minibatch `data` whose normalised observations
     /// are `obs` (`[batch, obs_dim]`), in the graph, with what it measured. Fused: two or three
     /// network ops and one loss op; otherwise the plain composition.
-    pub fn loss(&self, spec: LossSpec, data: LossData, obs: &Tensor) -> Result<(Tensor, LossStats)> {
+    pub fn loss(
+        &self,
+        spec: LossSpec,
+        data: LossData,
+        obs: &Tensor,
+    ) -> Result<(Tensor, LossStats)> {
         let (head, value) = self.forward_graph(obs)?;
         let log_std = self.log_std.as_ref().map(Var::as_tensor);
         if self.fused {

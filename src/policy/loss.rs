@@ -19,7 +19,11 @@ pub fn plain_policy_loss(
     let width = d.actions.len() / n.max(1);
     let actions = Tensor::from_slice(&d.actions, (n, width), dev)?;
     let adv = Tensor::from_slice(&d.advantages, n, dev)?;
-    let log_std = if spec.kind == DistKind::Gaussian { log_std } else { None };
+    let log_std = if spec.kind == DistKind::Gaussian {
+        log_std
+    } else {
+        None
+    };
     let (logp, entropy) = log_prob_entropy(spec.kind, head, log_std, &actions)?;
     let (pg, log_ratios) = match spec.surrogate {
         Surrogate::Clipped { clip } => {

@@ -101,7 +101,12 @@ impl Mlp {
         };
         for (size, is_last) in sizes {
             let (w, b) = init(size, width, is_last);
-            let wo = push(format!("{prefix}.{index}.weight"), w, vec![size, width], &mut flat);
+            let wo = push(
+                format!("{prefix}.{index}.weight"),
+                w,
+                vec![size, width],
+                &mut flat,
+            );
             let bo = push(format!("{prefix}.{index}.bias"), b, vec![size], &mut flat);
             let step = NetStep::Linear {
                 w: wo,
@@ -117,13 +122,19 @@ impl Mlp {
                 break;
             }
             if layer_norm {
-                let wo = push(format!("{prefix}.{index}.weight"), vec![1.0; size], vec![size], &mut flat);
-                let bo = push(format!("{prefix}.{index}.bias"), vec![0.0; size], vec![size], &mut flat);
-                let step = NetStep::LayerNorm {
-                    w: wo,
-                    b: bo,
-                    size,
-                };
+                let wo = push(
+                    format!("{prefix}.{index}.weight"),
+                    vec![1.0; size],
+                    vec![size],
+                    &mut flat,
+                );
+                let bo = push(
+                    format!("{prefix}.{index}.bias"),
+                    vec![0.0; size],
+                    vec![size],
+                    &mut flat,
+                );
+                let step = NetStep::LayerNorm { w: wo, b: bo, size };
                 steps.push(step);
                 modules.push((index, step));
                 index += 1;
@@ -189,7 +200,9 @@ impl Mlp {
 
     /// Tensor `slot` of `flat` (the parameters or their gradient), shaped, outside the graph.
     pub fn slice(flat: &Tensor, slot: &Slot) -> Result<Tensor> {
-        flat.detach().narrow(0, slot.offset, slot.len())?.reshape(slot.shape.as_slice())
+        flat.detach()
+            .narrow(0, slot.offset, slot.len())?
+            .reshape(slot.shape.as_slice())
     }
 
     /// Overwrites the tensor named `name` with `data` (its length already checked); false when
@@ -226,8 +239,12 @@ impl Mlp {
                     json!({"index": index, "type": "layer_norm", "size": size,
                            "eps": LAYER_NORM_EPS_F64, "weight": name(w), "bias": name(b)})
                 }
-                NetStep::Tanh => json!({"index": index, "type": "activation", "activation": "tanh"}),
-                NetStep::Relu => json!({"index": index, "type": "activation", "activation": "relu"}),
+                NetStep::Tanh => {
+                    json!({"index": index, "type": "activation", "activation": "tanh"})
+                }
+                NetStep::Relu => {
+                    json!({"index": index, "type": "activation", "activation": "relu"})
+                }
             })
             .collect();
         Value::Array(items)
