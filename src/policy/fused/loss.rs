@@ -91,14 +91,6 @@ pub struct LossOp {
 
 const LOSS_OP: &str = "fused-policy-loss";
 
-fn softplus(x: f32) -> f32 {
-    x.max(0.0) + (-x.abs()).exp().ln_1p()
-}
-
-fn sigmoid(x: f32) -> f32 {
-    1.0 / (1.0 + (-x).exp())
-}
-
 impl LossOp {
     /// Computes the loss, fills the statistics and keeps the gradients for `bwd`.
     fn compute(&self, head: &[f32], value: Option<&[f32]>, log_std: Option<&[f32]>) -> Result<f32> {
@@ -147,20 +139,27 @@ impl LossOp {
             let row = &head[i * k..(i + 1) * k];
             let act = &d.actions[i * width..(i + 1) * width];
             let g_row = &mut g_head[i * k..(i + 1) * k];
-            // log π(a|s) and the entropy, and their gradients into the row.
+            // log π(a|s) and the entropy, then their gradients into the row. The first pass
+            // keeps what the second needs: each bit's sigmoid (in the row's gradient slots) or
+            // the categorical log-normaliser.
+            let mut log_z = 0.0f32;
             let (logp, ent) = match spec.kind {
                 DistKind::Bernoulli => {
                     let (mut lp, mut h) = (0.0f32, 0.0f32);
-                    for (&l, &a) in row.iter().zip(act) {
-                        let sp = softplus(l);
+                    for ((&l, &a), slot) in row.iter().zip(act).zip(g_row.iter_mut()) {
+                        // One exp serves both: e = e^(−|l|).
+                        let e = (-l.abs()).exp();
+                        let sp = l.max(0.0) + e.ln_1p();
+                        let s = if l >= 0.0 { 1.0 / (1.0 + e) } else { e / (1.0 + e) };
+                        *slot = s;
                         lp += a * l - sp;
-                        h += sp - l * sigmoid(l);
+                        h += sp - l * s;
                     }
                     (lp, h)
                 }
                 DistKind::Categorical => {
                     let max = row.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
-                    let log_z = max + row.iter().map(|l| (l - max).exp()).sum::<f32>().ln();
+                    log_z = max + row.iter().map(|l| (l - max).exp()).sum::<f32>().ln();
                     let choice = act[0] as usize;
                     let h = -row
                         .iter()
@@ -202,13 +201,11 @@ impl LossOp {
             match spec.kind {
                 DistKind::Bernoulli => {
                     for ((g, &l), &a) in g_row.iter_mut().zip(row).zip(act) {
-                        let s = sigmoid(l);
+                        let s = *g;
                         *g = w_logp * (a - s) + w_ent * (-l * s * (1.0 - s));
                     }
                 }
                 DistKind::Categorical => {
-                    let max = row.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
-                    let log_z = max + row.iter().map(|l| (l - max).exp()).sum::<f32>().ln();
                     let choice = act[0] as usize;
                     for (j, (g, &l)) in g_row.iter_mut().zip(row).enumerate() {
                         let lsm = l - log_z;
