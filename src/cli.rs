@@ -63,6 +63,15 @@ pub struct SweepArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Write a Slurm script (job array + merge job) for this sweep instead of running it.
+    #[arg(long, value_name = "OUT.sh", conflicts_with_all = ["shard", "resume", "summarise"])]
+    pub sbatch: Option<PathBuf>,
+    /// With --sbatch: array tasks, the runs shared out among them (default: one per run).
+    #[arg(long, requires = "sbatch")]
+    pub tasks: Option<usize>,
+    /// With --sbatch: memory per task, e.g. 800M or 2G (default 1G).
+    #[arg(long, requires = "sbatch")]
+    pub mem: Option<String>,
 }
 
 /// Arguments of `bench`.
@@ -490,33 +499,78 @@ fn run_sweep(args: SweepArgs) -> Result<()> {
         .as_ref()
         .expect("clap requires FILE without --summarise");
     let sweep = crate::sweep::load(file)?;
+    let out = args.out.clone().unwrap_or_else(|| sweep.out.clone());
+    if let Some(script) = &args.sbatch {
+        let msg = crate::sweep::slurm::write_script(
+            &sweep,
+            file,
+            &out,
+            script,
+            args.tasks,
+            args.mem.as_deref(),
+        )?;
+        println!("{msg}");
+        return Ok(());
+    }
     let shard = args
         .shard
         .as_deref()
         .map(crate::sweep::parse_shard)
         .transpose()
         .map_err(|e| anyhow::anyhow!(e))?;
+    // Inside a Slurm array task without --shard, the task's place in the array is the shard.
+    let array = crate::sweep::slurm::array_shard(|k| std::env::var(k).ok())
+        .map_err(|e| anyhow::anyhow!(e))?;
+    let (shard, whence) = match (shard, &array) {
+        (Some((i, n)), Some(a)) => (
+            Some((i, n)),
+            format!(
+                " (shard {i}/{n} from --shard; Slurm array task {} ignored)",
+                a.task_id
+            ),
+        ),
+        (Some((i, n)), None) => (Some((i, n)), format!(" (shard {i}/{n})")),
+        (None, Some(a)) => (
+            Some((a.index, a.count)),
+            format!(
+                " (shard {}/{} from Slurm array task {} of job {}{})",
+                a.index,
+                a.count,
+                a.task_id,
+                a.job_id.as_deref().unwrap_or("?"),
+                if a.restarts > 0 {
+                    format!(", requeued {}×: finished runs are skipped", a.restarts)
+                } else {
+                    String::new()
+                }
+            ),
+        ),
+        (None, None) => (None, String::new()),
+    };
     let stop = stop_on_ctrl_c("runs in flight save and stop; `--resume` continues the sweep");
-    let out = args.out.clone().unwrap_or_else(|| sweep.out.clone());
     println!(
-        "sweep {}: {} runs{} → {}",
+        "sweep {}: {} runs{whence} → {}",
         sweep.name,
         sweep.runs.len(),
-        shard
-            .map(|(i, n)| format!(" (shard {i}/{n})"))
-            .unwrap_or_default(),
         out.display()
     );
+    let in_array = array.is_some() && args.shard.is_none();
     let opts = crate::sweep::SweepOptions {
         shard,
-        resume: args.resume,
+        // A requeued array task continues: it skips the runs it had finished.
+        resume: args.resume || (in_array && array.as_ref().is_some_and(|a| a.restarts > 0)),
         progress: !args.quiet,
         out: Some(out.clone()),
         jobs: args.jobs,
         stop: Some(stop),
+        skip_summary: in_array,
     };
     let summary = crate::sweep::run(&sweep, &opts)?;
-    print_sweep_summary(&summary, &out);
+    if in_array {
+        println!("{} runs of this task finished; the merge job (or `sweep --summarise {}`) writes the summary", summary.results.len(), out.display());
+    } else {
+        print_sweep_summary(&summary, &out);
+    }
     Ok(())
 }
 

@@ -19,6 +19,9 @@
 //! Each run trains on one thread (`train.threads = 1`) unless the file sets it. `--shard i/n` (runs whose index ≡ i mod n) is deterministic and every run is in exactly one
 //! shard. Each finished run writes `runs/<id>/result.json` atomically; `--resume` skips those, so
 //! a killed sweep loses at most the runs in flight. `--summarise DIR...` merges shards.
+//! [`slurm`] maps a Slurm job-array task to its shard and writes the sbatch script.
+
+pub mod slurm;
 
 use crate::config::{Config, ConfigError};
 use crate::metrics::{read_metrics, MetricsRow};
@@ -319,6 +322,27 @@ pub struct SweepOptions {
     pub jobs: Option<usize>,
     /// Set to stop starting new runs (Ctrl-C); runs in flight save and finish.
     pub stop: Option<Arc<AtomicBool>>,
+    /// Do not write the summary (an array task: the merge job writes it once, for all tasks).
+    pub skip_summary: bool,
+}
+
+/// How a run that is about to train starts.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RunStart {
+    /// From scratch, in an empty run directory.
+    Fresh,
+}
+
+/// Prepares the directory of a run that is about to train. A directory without `result.json`
+/// belongs to a run that was stopped (killed, preempted, requeued): it has no training state
+/// that could continue the run exactly, so it is cleared and the run starts afresh with the
+/// same seed. Once runs save a resumable state, this is where such a run would pick it up.
+fn prepare_start(dir: &Path) -> Result<RunStart> {
+    if dir.exists() && !dir.join("result.json").exists() {
+        std::fs::remove_dir_all(dir)
+            .with_context(|| format!("{}: cannot clear an unfinished run", dir.display()))?;
+    }
+    Ok(RunStart::Fresh)
 }
 
 /// Runs the sweep (or its shard), writing results, then summarises the output directory.
@@ -331,8 +355,17 @@ pub fn run(sweep: &Sweep, opts: &SweepOptions) -> Result<Summary> {
         None => sweep.runs.clone(),
     };
     if opts.resume {
+        let before = todo.len();
         todo.retain(|r| !result_path(&out, &r.id).exists());
+        if todo.len() < before {
+            println!(
+                "resume: {} of {before} runs already finished, {} to run",
+                before - todo.len(),
+                todo.len()
+            );
+        }
     }
+    let finished = Mutex::new(Vec::new());
     let jobs = match opts.jobs.unwrap_or(sweep.jobs) {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
         j => j,
@@ -364,6 +397,7 @@ pub fn run(sweep: &Sweep, opts: &SweepOptions) -> Result<Summary> {
                 match run_one(spec, &out, counter.clone(), opts.stop.clone()) {
                     Ok(r) => {
                         let d = done.fetch_add(1, Ordering::SeqCst) + 1;
+                        finished.lock().expect("not poisoned").push(r.clone());
                         say(format!(
                             "finished {:<48} success {:5.1}% (best {:5.1}%)  return {:8.2}  {:6.1} s",
                             r.id,
@@ -391,6 +425,14 @@ pub fn run(sweep: &Sweep, opts: &SweepOptions) -> Result<Summary> {
     if let Some(e) = errors.into_inner().expect("not poisoned").first() {
         anyhow::bail!("sweep run failed: {e}");
     }
+    if opts.skip_summary {
+        let mut results = finished.into_inner().expect("not poisoned");
+        results.sort_by_key(|r| r.index);
+        return Ok(Summary {
+            results,
+            cells: Vec::new(),
+        });
+    }
     summarise(std::slice::from_ref(&out), &out, &sweep.axes)
 }
 
@@ -401,6 +443,7 @@ fn run_one(
     stop: Option<Arc<AtomicBool>>,
 ) -> Result<RunResult> {
     let dir = out.join("runs").join(&spec.id);
+    let RunStart::Fresh = prepare_start(&dir)?;
     let report = train(
         &spec.config,
         &TrainOptions {
