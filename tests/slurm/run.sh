@@ -63,7 +63,7 @@ cleanup() {
     stop_pid "$ctld_pid" slurmctld
     stop_pid "$munged_pid" munged
     if [ $rc -ne 0 ]; then
-        for f in "$tmp"/slurmctld.log "$tmp"/slurmd.log "$tmp"/run/slurm/*; do
+        for f in "$tmp"/slurmctld.log "$tmp"/slurmd.log "$tmp"/run*/slurm/*; do
             [ -f "$f" ] && { echo "--- $f (last lines)"; tail -n 15 "$f"; }
         done
     fi
@@ -181,4 +181,40 @@ if ! diff <(drop_wall "$tmp/run/results.csv") <(drop_wall "$tmp/local/results.cs
 fi
 [ "$(wc -l <"$tmp/run/results.csv")" = 5 ] || { echo "slurm test: expected 4 result rows" >&2; exit 1; }
 say "merged results.csv equals the local sweep's (4 runs, wall time aside)"
+
+# --- requeue: one task runs all four runs; Slurm requeues it after its first finished run.
+# Submitted with plain `sbatch` (the array alone), merged by hand afterwards.
+"$bin" sweep "$sweep_file" --sbatch "$tmp/one.sh" --out "$tmp/run1" --tasks 1 >/dev/null
+job=$(cd "$tmp" && sbatch --parsable "$tmp/one.sh")
+job=${job%%;*}
+for i in $(seq 600); do
+    first=$(ls "$tmp"/run1/runs/*/result.json 2>/dev/null | head -n 1 || true)
+    [ -n "$first" ] && break
+    [ "$i" = 600 ] && { echo "slurm test: no run of job $job finished within 120 s" >&2; exit 1; }
+    sleep 0.2
+done
+before=$(sha256sum "$first")
+scontrol requeue "$job"
+say "requeued job $job after $(dirname "$first" | xargs basename) finished"
+for i in $(seq 600); do
+    [ -z "$(squeue -h -j "$job" 2>/dev/null)" ] && break
+    # Slurm holds a requeued job back for a while (reason BeginTime); let it start now.
+    if [ -n "$(squeue -h -j "$job" -t PD -o %r 2>/dev/null | grep BeginTime)" ]; then
+        scontrol update JobId="${job}_0" StartTime=now || true
+    fi
+    [ "$i" = 600 ] && { echo "slurm test: requeued job $job still queued after 120 s" >&2; squeue >&2; exit 1; }
+    sleep 0.2
+done
+log=$(ls "$tmp"/run1/slurm/fs-slurm-smoke-"$job"_0.out)
+cat "$log"
+grep -q "requeued 1×" "$log" || { echo "slurm test: the requeued task did not say it was requeued" >&2; exit 1; }
+grep -q "resume: [1-4] of 4 runs already finished" "$log" \
+    || { echo "slurm test: the requeued task did not skip its finished runs" >&2; exit 1; }
+[ "$(sha256sum "$first")" = "$before" ] || { echo "slurm test: $first was run again" >&2; exit 1; }
+"$bin" sweep --summarise "$tmp/run1" --out "$tmp/run1" >/dev/null
+if ! diff <(drop_wall "$tmp/run1/results.csv") <(drop_wall "$tmp/local/results.csv"); then
+    echo "slurm test: the requeued sweep's results differ from the local sweep (above)" >&2
+    exit 1
+fi
+say "requeued task skipped its finished runs; merged by hand it equals the local sweep"
 say "ok"
