@@ -56,7 +56,10 @@ cleanup() {
     set +e
     if [ -n "$ctld_pid" ] && kill -0 "$ctld_pid" 2>/dev/null; then
         # Every job on this private controller is ours: cancel them so that no step outlives slurmd.
-        scancel --quiet --full $(squeue -h -o %A 2>/dev/null | sort -u) 2>/dev/null
+        local jobs
+        jobs=$(squeue -h -o %A 2>/dev/null | sort -u | tr '\n' ' ')
+        # shellcheck disable=SC2086  # one word per job id
+        [ -n "$jobs" ] && scancel --quiet --full $jobs 2>/dev/null
         for _ in $(seq 25); do [ -z "$(squeue -h 2>/dev/null)" ] && break; sleep 0.2; done
     fi
     stop_pid "$slurmd_pid" slurmd
@@ -144,7 +147,10 @@ submitted=$(cd "$tmp" && bash "$script")
 echo "$submitted"
 array_job=$(sed -n 's/^submitted array job \([0-9]*\) .* merge job \([0-9]*\)$/\1/p' <<<"$submitted")
 merge_job=$(sed -n 's/^submitted array job \([0-9]*\) .* merge job \([0-9]*\)$/\2/p' <<<"$submitted")
-[ -n "$array_job" ] && [ -n "$merge_job" ] || { echo "slurm test: could not read the job ids" >&2; exit 1; }
+if [ -z "$array_job" ] || [ -z "$merge_job" ]; then
+    echo "slurm test: could not read the job ids" >&2
+    exit 1
+fi
 
 # The same sweep locally, meanwhile (one run at a time beside the two Slurm tasks).
 "$bin" sweep "$sweep_file" --out "$tmp/local" --jobs 1 --quiet >"$tmp/local.log"
@@ -160,7 +166,7 @@ say "array job $array_job and merge job $merge_job left the queue"
 # --- checks
 array_states=$(scontrol -o show job "$array_job" | grep -o 'JobState=[A-Z_]*' || true)
 merge_state=$(scontrol -o show job "$merge_job" | grep -o 'JobState=[A-Z_]*' || true)
-say "array tasks: $(echo $array_states); merge job: $merge_state"
+say "array tasks: $(paste -s -d ' ' <<<"$array_states"); merge job: $merge_state"
 if [ "$(grep -c '^JobState=COMPLETED$' <<<"$array_states")" != 4 ] || [ "$merge_state" != JobState=COMPLETED ]; then
     echo "slurm test: expected 4 completed array tasks and a completed merge job" >&2
     exit 1
@@ -188,7 +194,7 @@ say "merged results.csv equals the local sweep's (4 runs, wall time aside)"
 job=$(cd "$tmp" && sbatch --parsable "$tmp/one.sh")
 job=${job%%;*}
 for i in $(seq 600); do
-    first=$(ls "$tmp"/run1/runs/*/result.json 2>/dev/null | head -n 1 || true)
+    first=$(find "$tmp/run1/runs" -name result.json 2>/dev/null | head -n 1 || true)
     [ -n "$first" ] && break
     [ "$i" = 600 ] && { echo "slurm test: no run of job $job finished within 120 s" >&2; exit 1; }
     sleep 0.2
@@ -199,7 +205,7 @@ say "requeued job $job after $(dirname "$first" | xargs basename) finished"
 for i in $(seq 600); do
     [ -z "$(squeue -h -j "$job" 2>/dev/null)" ] && break
     # Slurm holds a requeued job back for a while (reason BeginTime); let it start now.
-    if [ -n "$(squeue -h -j "$job" -t PD -o %r 2>/dev/null | grep BeginTime)" ]; then
+    if squeue -h -j "$job" -t PD -o %r 2>/dev/null | grep -q BeginTime; then
         scontrol update JobId="${job}_0" StartTime=now || true
     fi
     [ "$i" = 600 ] && { echo "slurm test: requeued job $job still queued after 120 s" >&2; squeue >&2; exit 1; }
