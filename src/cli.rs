@@ -521,53 +521,30 @@ fn run_sweep(args: SweepArgs) -> Result<()> {
     // Inside a Slurm array task without --shard, the task's place in the array is the shard.
     let array = crate::sweep::slurm::array_shard(|k| std::env::var(k).ok())
         .map_err(|e| anyhow::anyhow!(e))?;
-    let (shard, whence) = match (shard, &array) {
-        (Some((i, n)), Some(a)) => (
-            Some((i, n)),
-            format!(
-                " (shard {i}/{n} from --shard; Slurm array task {} ignored)",
-                a.task_id
-            ),
-        ),
-        (Some((i, n)), None) => (Some((i, n)), format!(" (shard {i}/{n})")),
-        (None, Some(a)) => (
-            Some((a.index, a.count)),
-            format!(
-                " (shard {}/{} from Slurm array task {} of job {}{})",
-                a.index,
-                a.count,
-                a.task_id,
-                a.job_id.as_deref().unwrap_or("?"),
-                if a.restarts > 0 {
-                    format!(", requeued {}×: finished runs are skipped", a.restarts)
-                } else {
-                    String::new()
-                }
-            ),
-        ),
-        (None, None) => (None, String::new()),
-    };
+    let choice = crate::sweep::slurm::choose_shard(shard, array.as_ref());
     let stop = stop_on_ctrl_c("runs in flight save and stop; `--resume` continues the sweep");
     println!(
-        "sweep {}: {} runs{whence} → {}",
+        "sweep {}: {} runs{} → {}",
         sweep.name,
         sweep.runs.len(),
+        choice.note,
         out.display()
     );
-    let in_array = array.is_some() && args.shard.is_none();
     let opts = crate::sweep::SweepOptions {
-        shard,
-        // A requeued array task continues: it skips the runs it had finished.
-        resume: args.resume || (in_array && array.as_ref().is_some_and(|a| a.restarts > 0)),
+        shard: choice.shard,
+        resume: args.resume || choice.resume,
         progress: !args.quiet,
         out: Some(out.clone()),
         jobs: args.jobs,
         stop: Some(stop),
-        skip_summary: in_array,
+        skip_summary: choice.in_array,
     };
     let summary = crate::sweep::run(&sweep, &opts)?;
-    if in_array {
-        println!("{} runs of this task finished; the merge job (or `sweep --summarise {}`) writes the summary", summary.results.len(), out.display());
+    if choice.in_array {
+        let (n, dir) = (summary.results.len(), out.display());
+        println!(
+            "task done ({n} runs trained); the merge job or `sweep --summarise {dir}` summarises"
+        );
     } else {
         print_sweep_summary(&summary, &out);
     }

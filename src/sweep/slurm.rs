@@ -72,6 +72,56 @@ pub fn array_shard(var: impl Fn(&str) -> Option<String>) -> Result<Option<ArrayS
     }))
 }
 
+/// Which shard a `sweep` process runs, and why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ShardChoice {
+    /// `(i, n)`, or `None` for the whole sweep.
+    pub shard: Option<(usize, usize)>,
+    /// What the first line says about it, e.g. ` (shard 3/15 from Slurm array task 3 of job 7)`.
+    pub note: String,
+    /// The shard comes from a Slurm array task (which then leaves the summary to the merge job).
+    pub in_array: bool,
+    /// Skip finished runs even without `--resume`: the array task was requeued.
+    pub resume: bool,
+}
+
+/// Combines `--shard` (which wins) with the Slurm array task, if any.
+pub fn choose_shard(flag: Option<(usize, usize)>, array: Option<&ArrayShard>) -> ShardChoice {
+    let (shard, note) = match (flag, array) {
+        (Some((i, n)), Some(a)) => (
+            flag,
+            format!(
+                " (shard {i}/{n} from --shard; Slurm array task {} ignored)",
+                a.task_id
+            ),
+        ),
+        (Some((i, n)), None) => (flag, format!(" (shard {i}/{n})")),
+        (None, Some(a)) => (
+            Some((a.index, a.count)),
+            format!(
+                " (shard {}/{} from Slurm array task {} of job {}{})",
+                a.index,
+                a.count,
+                a.task_id,
+                a.job_id.as_deref().unwrap_or("?"),
+                if a.restarts > 0 {
+                    format!(", requeued {}×: finished runs are skipped", a.restarts)
+                } else {
+                    String::new()
+                }
+            ),
+        ),
+        (None, None) => (None, String::new()),
+    };
+    let in_array = flag.is_none() && array.is_some();
+    ShardChoice {
+        shard,
+        note,
+        in_array,
+        resume: in_array && array.is_some_and(|a| a.restarts > 0),
+    }
+}
+
 /// What `sweep FILE --sbatch OUT.sh` needs beyond the sweep.
 #[derive(Debug, Clone)]
 pub struct SbatchOptions {
@@ -403,6 +453,29 @@ mod tests {
             ("SLURM_ARRAY_TASK_MIN", "0"),
         ]));
         assert!(bad.unwrap_err().contains("`x`"));
+    }
+
+    #[test]
+    fn an_explicit_shard_wins_and_a_requeued_task_resumes() {
+        let task = ArrayShard {
+            index: 2,
+            count: 4,
+            task_id: 2,
+            job_id: Some("9".into()),
+            restarts: 1,
+        };
+        let c = choose_shard(None, Some(&task));
+        assert_eq!((c.shard, c.in_array, c.resume), (Some((2, 4)), true, true));
+        assert!(c
+            .note
+            .contains("from Slurm array task 2 of job 9, requeued 1×"));
+        let c = choose_shard(Some((0, 2)), Some(&task));
+        assert_eq!(
+            (c.shard, c.in_array, c.resume),
+            (Some((0, 2)), false, false)
+        );
+        assert!(c.note.contains("from --shard"));
+        assert_eq!(choose_shard(None, None).shard, None);
     }
 
     #[test]
