@@ -21,7 +21,7 @@ while [ $# -gt 0 ]; do
         *) echo "usage: $0 [--bin PATH] [--keep]" >&2; exit 2 ;;
     esac
 done
-bin=$(readlink -f "$bin")
+bin=$(readlink -m "$bin")
 [ -x "$bin" ] || { echo "slurm test: no flightschool binary at $bin (cargo build --release)" >&2; exit 2; }
 [ "$(id -u)" = 0 ] || { echo "slurm test: needs root (installs packages, starts slurmctld/slurmd)" >&2; exit 2; }
 start=$(date +%s)
