@@ -63,6 +63,15 @@ pub struct SweepArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Write a Slurm script (job array + merge job) for this sweep instead of running it.
+    #[arg(long, value_name = "OUT.sh", conflicts_with_all = ["shard", "resume", "summarise"])]
+    pub sbatch: Option<PathBuf>,
+    /// With --sbatch: array tasks, the runs shared out among them (default: one per run).
+    #[arg(long, requires = "sbatch")]
+    pub tasks: Option<usize>,
+    /// With --sbatch: memory per task, e.g. 800M or 2G (default 1G).
+    #[arg(long, requires = "sbatch")]
+    pub mem: Option<String>,
 }
 
 /// Arguments of `bench`.
@@ -490,33 +499,55 @@ fn run_sweep(args: SweepArgs) -> Result<()> {
         .as_ref()
         .expect("clap requires FILE without --summarise");
     let sweep = crate::sweep::load(file)?;
+    let out = args.out.clone().unwrap_or_else(|| sweep.out.clone());
+    if let Some(script) = &args.sbatch {
+        let msg = crate::sweep::slurm::write_script(
+            &sweep,
+            file,
+            &out,
+            script,
+            args.tasks,
+            args.mem.as_deref(),
+        )?;
+        println!("{msg}");
+        return Ok(());
+    }
     let shard = args
         .shard
         .as_deref()
         .map(crate::sweep::parse_shard)
         .transpose()
         .map_err(|e| anyhow::anyhow!(e))?;
+    // Inside a Slurm array task without --shard, the task's place in the array is the shard.
+    let array = crate::sweep::slurm::array_shard(|k| std::env::var(k).ok())
+        .map_err(|e| anyhow::anyhow!(e))?;
+    let choice = crate::sweep::slurm::choose_shard(shard, array.as_ref());
     let stop = stop_on_ctrl_c("runs in flight save and stop; `--resume` continues the sweep");
-    let out = args.out.clone().unwrap_or_else(|| sweep.out.clone());
     println!(
         "sweep {}: {} runs{} → {}",
         sweep.name,
         sweep.runs.len(),
-        shard
-            .map(|(i, n)| format!(" (shard {i}/{n})"))
-            .unwrap_or_default(),
+        choice.note,
         out.display()
     );
     let opts = crate::sweep::SweepOptions {
-        shard,
-        resume: args.resume,
+        shard: choice.shard,
+        resume: args.resume || choice.resume,
         progress: !args.quiet,
         out: Some(out.clone()),
         jobs: args.jobs,
         stop: Some(stop),
+        skip_summary: choice.in_array,
     };
     let summary = crate::sweep::run(&sweep, &opts)?;
-    print_sweep_summary(&summary, &out);
+    if choice.in_array {
+        let (n, dir) = (summary.results.len(), out.display());
+        println!(
+            "task done ({n} runs trained); the merge job or `sweep --summarise {dir}` summarises"
+        );
+    } else {
+        print_sweep_summary(&summary, &out);
+    }
     Ok(())
 }
 
