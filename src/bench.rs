@@ -171,6 +171,9 @@ impl Variant {
     }
 }
 
+/// One cell of the side-by-side table: what, how many per second, of what.
+type Cell = (String, f64, &'static str);
+
 /// The variants `bench` compares: fused on one and two threads, and the plain reference.
 pub const VARIANTS: [Variant; 3] = [
     Variant {
@@ -218,7 +221,7 @@ pub fn run_and_print(config: &Config, updates: usize) -> Result<Vec<BenchRow>> {
         println!("| {} | {:.0} {} |", r.name, r.per_second, r.unit);
     }
     let secs = |d: Duration| d.as_secs_f64();
-    let mut columns: Vec<(Variant, Vec<(String, f64, &'static str)>, TrainBench)> = Vec::new();
+    let mut columns: Vec<(Variant, Vec<Cell>, TrainBench)> = Vec::new();
     for v in VARIANTS {
         let c = v.apply(config);
         let acts = act_throughput(&c, n, budget)?;

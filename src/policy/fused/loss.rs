@@ -96,7 +96,7 @@ impl LossOp {
     fn compute(&self, head: &[f32], value: Option<&[f32]>, log_std: Option<&[f32]>) -> Result<f32> {
         let d = &*self.data;
         let n = d.advantages.len();
-        if n == 0 || head.len() % n != 0 {
+        if n == 0 || !head.len().is_multiple_of(n) {
             candle_core::bail!("{LOSS_OP}: {} head values for {n} advantages", head.len());
         }
         let k = head.len() / n;
@@ -150,7 +150,11 @@ impl LossOp {
                         // One exp serves both: e = e^(−|l|).
                         let e = (-l.abs()).exp();
                         let sp = l.max(0.0) + e.ln_1p();
-                        let s = if l >= 0.0 { 1.0 / (1.0 + e) } else { e / (1.0 + e) };
+                        let s = if l >= 0.0 {
+                            1.0 / (1.0 + e)
+                        } else {
+                            e / (1.0 + e)
+                        };
                         *slot = s;
                         lp += a * l - sp;
                         h += sp - l * s;

@@ -13,8 +13,8 @@ pub fn tanh(a: f32) -> f32 {
     let x = a.clamp(-TANH_CLAMP, TANH_CLAMP);
     let x2 = x * x;
     let mut p = -2.760_768_5e-16_f32;
-    p = p * x2 + 2.000_187_9e-13;
-    p = p * x2 + -8.604_671_5e-11;
+    p = p * x2 + 2.000_188e-13;
+    p = p * x2 + -8.604_672e-11;
     p = p * x2 + 5.122_297e-8;
     p = p * x2 + 1.485_722_4e-5;
     p = p * x2 + 6.372_619_3e-4;

@@ -176,7 +176,7 @@ impl NetLayout {
             Some(_) => blocks.last().cloned().unwrap_or_else(|| x.to_vec()),
             None => blocks.pop().unwrap_or_else(|| x.to_vec()),
         };
-        if let Some(c) = cache.as_deref_mut() {
+        if let Some(c) = cache {
             c.batch = batch;
             c.input = x.to_vec();
             c.blocks = blocks;
