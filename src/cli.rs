@@ -30,6 +30,9 @@ pub enum Command {
     Inspect(InspectArgs),
     /// Print a policy's action distribution and value for observations read from a JSON file.
     Act(ActArgs),
+    /// Step worlds with actions read from a JSON file and print every step as JSON (a reference
+    /// trajectory, e.g. for checking the Python package against the Rust worlds).
+    Rollout(RolloutArgs),
     /// Measure throughput: the world alone, the policy forward, the update, training end to end.
     Bench(BenchArgs),
     /// Run a grid of configs × settings × seeds in parallel and summarise it.
@@ -96,6 +99,29 @@ pub struct ActArgs {
     /// JSON file holding a list of raw observations (each a list of numbers).
     #[arg(long)]
     pub obs: PathBuf,
+}
+
+/// Arguments of `rollout`.
+#[derive(Debug, clap::Args)]
+pub struct RolloutArgs {
+    /// Config file (TOML); default: the embedded default.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// World (shorthand for --set env.name=...).
+    #[arg(long)]
+    pub env: Option<String>,
+    /// Override a config value: section.key=value (repeatable).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Worlds side by side (a `VecEnv`, with its autoreset rule).
+    #[arg(long, default_value_t = 1)]
+    pub num_envs: usize,
+    /// Seed of the episode seeds.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// JSON file: a list of steps, each the worlds' actions as one flat list of numbers.
+    #[arg(long)]
+    pub actions: PathBuf,
 }
 
 /// Arguments of `mc-study`.
@@ -232,6 +258,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Eval(args) => run_eval(args),
         Command::Inspect(args) => run_inspect(args),
         Command::Act(args) => run_act(args),
+        Command::Rollout(args) => run_rollout(args),
         Command::Sweep(args) => run_sweep(args),
         Command::Bench(args) => {
             let config = Config::load(args.config.as_deref(), &args.set)?;
@@ -480,6 +507,49 @@ fn run_act(args: ActArgs) -> Result<()> {
         crate::policy::DistKind::Gaussian => "mean_then_std",
     };
     let out = serde_json::json!({ "kind": policy.kind.as_str(), key: params, "value": values });
+    println!("{out}");
+    Ok(())
+}
+
+fn run_rollout(args: RolloutArgs) -> Result<()> {
+    let mut overrides = args.set.clone();
+    if let Some(v) = &args.env {
+        overrides.push(format!("env.name=\"{v}\""));
+    }
+    let config = Config::load(args.config.as_deref(), &overrides)?;
+    let n = args.num_envs.max(1);
+    let worlds = (0..n).map(|_| crate::worlds::make_world(&config)).collect();
+    let mut env = crate::worlds::VecEnv::new(worlds, args.seed);
+    let reset_obs = env.obs.clone();
+    let file = args.actions.display();
+    let text = std::fs::read_to_string(&args.actions)
+        .map_err(|e| anyhow::anyhow!("{file}: cannot read actions: {e}"))?;
+    let actions: Vec<Vec<f32>> = serde_json::from_str(&text).map_err(|e| {
+        anyhow::anyhow!("{file}: expected a JSON list of steps (lists of numbers): {e}")
+    })?;
+    let width = n * env.action_space().width();
+    let mut steps = Vec::with_capacity(actions.len());
+    for (t, a) in actions.iter().enumerate() {
+        if a.len() != width {
+            anyhow::bail!(
+                "{file}: step {t} has {} action values, expected {width}",
+                a.len()
+            );
+        }
+        env.step(a);
+        let k = env.reward_terms().len();
+        let s = &env.steps;
+        steps.push(serde_json::json!({
+            "obs": env.obs,
+            "reward": s.iter().map(|s| s.reward).collect::<Vec<_>>(),
+            "terminated": s.iter().map(|s| s.terminated).collect::<Vec<_>>(),
+            "truncated": s.iter().map(|s| s.truncated).collect::<Vec<_>>(),
+            "terms": s.iter().map(|s| s.info.terms[..k].to_vec()).collect::<Vec<_>>(),
+            "outcome": s.iter().map(|s| s.info.outcome.map(|o| o.as_str())).collect::<Vec<_>>(),
+            "final_obs": env.final_obs,
+        }));
+    }
+    let out = serde_json::json!({ "reset_obs": reset_obs, "steps": steps });
     println!("{out}");
     Ok(())
 }
