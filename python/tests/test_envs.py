@@ -23,6 +23,7 @@ VARIANTS = [(w, {}) for w in flightschool.WORLDS] + [
 IDS = [w + "".join(f"-{v}" for v in o.values()) for w, o in VARIANTS]
 
 
+@pytest.mark.filterwarnings("ignore:.*Box observation space m.* value is -?infinity")
 @pytest.mark.parametrize("world,overrides", VARIANTS, ids=IDS)
 def test_env_checker(world, overrides):
     env = flightschool.make(world, **overrides)
@@ -56,6 +57,8 @@ def random_actions(space, steps, rng):
         return rng.integers(0, 2, size=(steps, *space.shape)).astype(np.int8)
     if isinstance(space, gym.spaces.Discrete):
         return rng.integers(0, space.n, size=steps)
+    if isinstance(space, gym.spaces.MultiDiscrete):  # a batch of Discrete
+        return rng.integers(0, space.nvec, size=(steps, *space.shape))
     return rng.uniform(space.low - 0.2, space.high + 0.2, size=(steps, *space.shape)).astype(
         np.float32
     )

@@ -33,7 +33,9 @@ def test_load_policy_matches_act(flightschool_bin, checkpoints, tmp_path, kind):
     assert np.array_equal(values, np.asarray(want["value"], dtype=np.float32))
     # One observation gives that row.
     p0, v0 = policy.distribution(obs[0])
-    assert np.array_equal(p0, params[0]) and v0 == values[0]
+    # (one row against a batch of 64: the same maths, summed in another order)
+    assert np.allclose(p0, params[0], rtol=1e-5, atol=1e-6)
+    assert np.isclose(v0, values[0], rtol=1e-5, atol=1e-6)
     # Deterministic actions are the ones `eval` flies, in the world's action space.
     actions = policy.act(obs)
     if kind == "bernoulli":
