@@ -387,7 +387,7 @@ impl Policy {
     ) -> PyResult<MutexGuard<'_, (ActorCritic, ChaCha8Rng, Vec<f32>)>> {
         let mut guard = lock(&self.state);
         let (policy, _, buf) = &mut *guard;
-        if obs.is_empty() || obs.len() % policy.obs_dim != 0 {
+        if obs.is_empty() || !obs.len().is_multiple_of(policy.obs_dim) {
             return Err(PyValueError::new_err(format!(
                 "observations: expected rows of {} values, got {} values",
                 policy.obs_dim,
