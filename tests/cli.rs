@@ -407,3 +407,41 @@ fn waypoints_train_eval_and_trajectories_end_to_end() {
     assert!(text.contains("tailsitter") && text.contains("episode 0"));
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn rollout_prints_the_trajectory_and_refuses_bad_actions() {
+    let dir = scratch("rollout");
+    let actions = dir.join("actions.json");
+    std::fs::write(&actions, "[[1, 0, 0, 0, 1, 0], [0, 0, 1, 1, 1, 1]]").unwrap();
+    let run = |file: &Path| {
+        bin()
+            .args([
+                "rollout",
+                "--env",
+                "landing2d",
+                "--num-envs",
+                "2",
+                "--seed",
+                "4",
+            ])
+            .arg("--actions")
+            .arg(file)
+            .output()
+            .unwrap()
+    };
+    let out = run(&actions);
+    assert_ok(&out);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["reset_obs"].as_array().unwrap().len(), 2 * 15);
+    assert_eq!(v["steps"].as_array().unwrap().len(), 2);
+    assert_eq!(v["steps"][1]["reward"].as_array().unwrap().len(), 2);
+    assert_eq!(v["steps"][0]["terms"][0].as_array().unwrap().len(), 3); // progress, landed, failure
+    std::fs::write(&actions, "[[1, 0, 0]]").unwrap();
+    assert_one_clear_line(&run(&actions), &["actions.json", "step 0", "expected 6"]);
+    std::fs::write(&actions, "{\"not\": \"a list\"}").unwrap();
+    assert_one_clear_line(&run(&actions), &["actions.json", "expected a JSON list"]);
+    assert_one_clear_line(
+        &run(&dir.join("missing.json")),
+        &["missing.json", "cannot read"],
+    );
+}
