@@ -30,6 +30,8 @@ pub enum Command {
     Inspect(InspectArgs),
     /// Print a policy's action distribution and value for observations read from a JSON file.
     Act(ActArgs),
+    /// Export a policy to run without flightschool: ONNX, and/or C99 with no dependencies.
+    Export(ExportArgs),
     /// Measure throughput: the world alone, the policy forward, the update, training end to end.
     Bench(BenchArgs),
     /// Run a grid of configs × settings × seeds in parallel and summarise it.
@@ -96,6 +98,20 @@ pub struct ActArgs {
     /// JSON file holding a list of raw observations (each a list of numbers).
     #[arg(long)]
     pub obs: PathBuf,
+}
+
+/// Arguments of `export`.
+#[derive(Debug, clap::Args)]
+#[command(group(clap::ArgGroup::new("target").required(true).multiple(true).args(["onnx", "c"])))]
+pub struct ExportArgs {
+    /// The policy checkpoint.
+    pub checkpoint: PathBuf,
+    /// Write an ONNX model (opset 13, dynamic batch) here.
+    #[arg(long, value_name = "FILE")]
+    pub onnx: Option<PathBuf>,
+    /// Write flightschool_policy.h and flightschool_policy.c (C99, no malloc) into this folder.
+    #[arg(long = "c", value_name = "DIR")]
+    pub c: Option<PathBuf>,
 }
 
 /// Arguments of `mc-study`.
@@ -232,6 +248,23 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Eval(args) => run_eval(args),
         Command::Inspect(args) => run_inspect(args),
         Command::Act(args) => run_act(args),
+        Command::Export(args) => {
+            let w =
+                crate::export::export(&args.checkpoint, args.onnx.as_deref(), args.c.as_deref())?;
+            for (path, bytes) in &w.files {
+                println!("wrote {} ({bytes} bytes)", path.display());
+            }
+            let (g, n) = (&w.graph, w.graph.weight_count());
+            println!(
+                "{} {} policy, {} obs → {} action, {n} weights ({} bytes as f32)",
+                g.env,
+                g.head.kind(),
+                g.obs_dim,
+                g.head.action_dim(),
+                4 * n
+            );
+            Ok(())
+        }
         Command::Sweep(args) => run_sweep(args),
         Command::Bench(args) => {
             let config = Config::load(args.config.as_deref(), &args.set)?;
@@ -444,6 +477,10 @@ fn run_inspect(args: InspectArgs) -> Result<()> {
         if let Some(h) = v.get("head").and_then(|h| h.as_str()) {
             println!("    head    {h}");
         }
+        match crate::export::PolicyGraph::from_checkpoint(&ckpt) {
+            Ok(_) => println!("  exports to   {}", crate::export::TARGETS),
+            Err(e) => println!("  exports to   nothing: {e}"),
+        }
     }
     Ok(())
 }
@@ -479,7 +516,13 @@ fn run_act(args: ActArgs) -> Result<()> {
         crate::policy::DistKind::Categorical => "probs",
         crate::policy::DistKind::Gaussian => "mean_then_std",
     };
-    let out = serde_json::json!({ "kind": policy.kind.as_str(), key: params, "value": values });
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+    let mut actions = policy.act(&obs, true, &mut rng)?.actions;
+    policy.clip_actions(&mut actions);
+    let width = policy.action_width();
+    let action: Vec<&[f32]> = actions.chunks(width).collect();
+    let out = serde_json::json!({ "kind": policy.kind.as_str(), key: params, "value": values,
+                                  "action": action });
     println!("{out}");
     Ok(())
 }

@@ -1,0 +1,513 @@
+//! Exporting a trained policy so that it runs without flightschool: an ONNX model ([`onnx`]) and
+//! one dependency-free C99 source file with its header ([`c`]).
+//!
+//! Both are written from the same [`PolicyGraph`]: the forward pass rebuilt from a checkpoint's
+//! metadata (`architecture`, `action`) and tensors alone, as any other tool would rebuild it, with
+//! the observation normaliser folded in: raw observation in, deterministic action, distribution
+//! parameters and value out.
+
+pub mod c;
+pub mod onnx;
+
+use crate::checkpoint::{load_policy, Checkpoint};
+use anyhow::{anyhow, bail, Context, Result};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+/// What a policy checkpoint can be exported to, as `inspect` lists it.
+pub const TARGETS: &str = "onnx (opset 13, dynamic batch), c (C99, no malloc)";
+
+/// The ONNX operator set the exported models use.
+pub const ONNX_OPSET: i64 = 13;
+
+/// Bounds of a Gaussian policy's log standard deviation, as the checkpoint's `head` describes.
+const LOG_STD_RANGE: (f32, f32) = (-20.0, 2.0);
+
+/// One step of a network, with its values.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Op {
+    /// y = x·Wᵀ + b, W row-major `[out, in]`.
+    Linear {
+        /// Tensor names of the weight and the bias in the checkpoint.
+        names: [String; 2],
+        /// Weight, `out × in`, row-major.
+        w: Vec<f32>,
+        /// Bias, `out`.
+        b: Vec<f32>,
+        /// Input width.
+        inp: usize,
+        /// Output width.
+        out: usize,
+    },
+    /// LayerNorm over the vector: (x − mean) / sqrt(var + eps) · w + b.
+    LayerNorm {
+        /// Tensor names of the scale and the shift in the checkpoint.
+        names: [String; 2],
+        /// Scale.
+        w: Vec<f32>,
+        /// Shift.
+        b: Vec<f32>,
+        /// Added to the variance.
+        eps: f32,
+    },
+    /// max(0, x).
+    Relu,
+    /// tanh(x).
+    Tanh,
+}
+
+impl Op {
+    /// Width of the output for an input of width `inp`.
+    pub fn out_width(&self, inp: usize) -> usize {
+        match self {
+            Op::Linear { out, .. } => *out,
+            _ => inp,
+        }
+    }
+}
+
+/// The action distribution and how the deterministic action is read from it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Head {
+    /// Independent bits: p = sigmoid(logit); action bit = p > 0.5.
+    Bernoulli(usize),
+    /// One of `n`: p = softmax(logits); action = the index of the first largest logit.
+    Categorical(usize),
+    /// Diagonal Gaussian: mean = head output, log-std a constant (already clamped to
+    /// [−20, 2]); action = the mean clipped to `[low, high]`.
+    Gaussian {
+        /// Clamped log standard deviation per component.
+        log_std: Vec<f32>,
+        /// Lower action bounds.
+        low: Vec<f32>,
+        /// Upper action bounds.
+        high: Vec<f32>,
+    },
+}
+
+impl Head {
+    /// The `kind` name of the checkpoint's `action` metadata.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Head::Bernoulli(_) => "bernoulli",
+            Head::Categorical(_) => "categorical",
+            Head::Gaussian { .. } => "gaussian",
+        }
+    }
+
+    /// Width of the policy network's output (logits or means).
+    pub fn logits_dim(&self) -> usize {
+        match self {
+            Head::Bernoulli(n) | Head::Categorical(n) => *n,
+            Head::Gaussian { low, .. } => low.len(),
+        }
+    }
+
+    /// Floats per action as the world takes it (a categorical choice is one index).
+    pub fn action_dim(&self) -> usize {
+        match self {
+            Head::Categorical(_) => 1,
+            _ => self.logits_dim(),
+        }
+    }
+
+    /// Floats of distribution parameters: probabilities, or the means followed by the stds.
+    pub fn params_dim(&self) -> usize {
+        match self {
+            Head::Gaussian { low, .. } => 2 * low.len(),
+            _ => self.logits_dim(),
+        }
+    }
+}
+
+/// The observation normaliser with its statistics frozen:
+/// `clip((obs − mean) · inv_std, −clip, clip)`, `inv_std = 1 / sqrt(var + eps)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Normaliser {
+    /// Running mean per observation value.
+    pub mean: Vec<f32>,
+    /// 1 / sqrt(var + eps), computed in f64 and rounded once.
+    pub inv_std: Vec<f32>,
+    /// Clip bound of normalised values.
+    pub clip: f32,
+}
+
+/// A policy's whole forward pass as data: what both exporters write.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolicyGraph {
+    /// The world it was trained in.
+    pub env: String,
+    /// Values per raw observation.
+    pub obs_dim: usize,
+    /// The frozen observation normaliser, when the policy has one.
+    pub obs_norm: Option<Normaliser>,
+    /// Shared layers before both heads (empty when actor and critic are separate).
+    pub trunk: Vec<Op>,
+    /// The policy network: trunk output (or normalised observation) → logits or means.
+    pub policy: Vec<Op>,
+    /// The value network: trunk output (or normalised observation) → V(s).
+    pub value: Vec<Op>,
+    /// The distribution and its deterministic action.
+    pub head: Head,
+}
+
+/// One forward pass of a [`PolicyGraph`] for one observation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Forward {
+    /// The deterministic action, [`Head::action_dim`] floats.
+    pub action: Vec<f32>,
+    /// Probabilities, or means followed by stds, [`Head::params_dim`] floats.
+    pub params: Vec<f32>,
+    /// V(s).
+    pub value: f32,
+}
+
+/// The tensors of a checkpoint by name: shape and values.
+type Tensors = std::collections::BTreeMap<String, (Vec<usize>, Vec<f32>)>;
+
+impl PolicyGraph {
+    /// Rebuilds the forward pass from a checkpoint's `architecture` and `action` metadata and its
+    /// tensors. Errors name the file and the key or tensor that is missing or malformed.
+    pub fn from_checkpoint(ckpt: &Checkpoint) -> Result<PolicyGraph> {
+        let file = ckpt.path.display().to_string();
+        let parse = |key: &str| -> Result<Value> {
+            let text = ckpt.meta(key)?;
+            serde_json::from_str(text)
+                .map_err(|e| anyhow!("{file}: metadata `{key}` is not valid JSON: {e}"))
+        };
+        let arch = parse("architecture")?;
+        let action = parse("action")?;
+        let env = ckpt.meta("env")?.to_string();
+        Self::from_parts(&arch, &action, &ckpt.tensors, env).map_err(|e| anyhow!("{file}: {e}"))
+    }
+
+    /// As [`Self::from_checkpoint`], from the parsed metadata values and the tensors.
+    pub fn from_parts(
+        arch: &Value,
+        action: &Value,
+        tensors: &Tensors,
+        env: String,
+    ) -> Result<PolicyGraph> {
+        let tensor = |name: &str, len: usize| -> Result<Vec<f32>> {
+            let (_, v) = tensors
+                .get(name)
+                .ok_or_else(|| anyhow!("tensor `{name}` is missing"))?;
+            if v.len() != len {
+                bail!("tensor `{name}` has {} values, expected {len}", v.len());
+            }
+            if let Some(x) = v.iter().find(|x| !x.is_finite()) {
+                bail!("tensor `{name}` holds {x}: only finite weights can be exported");
+            }
+            Ok(v.clone())
+        };
+        let obs_dim = arch["obs_dim"]
+            .as_u64()
+            .ok_or_else(|| anyhow!("metadata `architecture` has no `obs_dim`"))?
+            as usize;
+        let obs_norm = match &arch["obs_norm"] {
+            Value::Null => None,
+            n => {
+                let name = |k: &str| {
+                    n[k].as_str()
+                        .ok_or_else(|| anyhow!("`architecture.obs_norm.{k}` is not a name"))
+                };
+                let number = |k: &str| {
+                    n[k].as_f64()
+                        .ok_or_else(|| anyhow!("`architecture.obs_norm.{k}` is not a number"))
+                };
+                let eps = number("eps")?;
+                let mean = tensor(name("mean")?, obs_dim)?;
+                let var = tensor(name("var")?, obs_dim)?;
+                let inv_std = var
+                    .iter()
+                    .map(|&v| (1.0 / (v as f64 + eps).sqrt()) as f32)
+                    .collect();
+                Some(Normaliser {
+                    mean,
+                    inv_std,
+                    clip: number("clip")? as f32,
+                })
+            }
+        };
+        let layers = |part: &str, inp: usize| -> Result<(Vec<Op>, usize)> {
+            let Some(list) = arch[part].as_array() else {
+                if arch[part].is_null() && part == "trunk" {
+                    return Ok((Vec::new(), inp));
+                }
+                bail!("`architecture.{part}` is not a list of layers");
+            };
+            let mut ops = Vec::new();
+            let mut width = inp;
+            for (i, l) in list.iter().enumerate() {
+                let at = format!("`architecture.{part}[{i}]`");
+                let name = |k: &str| {
+                    l[k].as_str()
+                        .ok_or_else(|| anyhow!("{at}.{k} is not a tensor name"))
+                };
+                let op = match l["type"].as_str() {
+                    Some("linear") => {
+                        let out = l["out"]
+                            .as_u64()
+                            .ok_or_else(|| anyhow!("{at}.out is not a size"))?
+                            as usize;
+                        let declared = l["in"].as_u64().map(|v| v as usize);
+                        if declared != Some(width) {
+                            bail!("{at} takes {declared:?} inputs, but its input has {width}");
+                        }
+                        let names = [name("weight")?, name("bias")?];
+                        Op::Linear {
+                            w: tensor(names[0], out * width)?,
+                            b: tensor(names[1], out)?,
+                            names: names.map(str::to_string),
+                            inp: width,
+                            out,
+                        }
+                    }
+                    Some("layer_norm") => {
+                        let names = [name("weight")?, name("bias")?];
+                        Op::LayerNorm {
+                            w: tensor(names[0], width)?,
+                            b: tensor(names[1], width)?,
+                            names: names.map(str::to_string),
+                            eps: l["eps"]
+                                .as_f64()
+                                .ok_or_else(|| anyhow!("{at}.eps is not a number"))?
+                                as f32,
+                        }
+                    }
+                    Some("activation") => match l["activation"].as_str() {
+                        Some("relu") => Op::Relu,
+                        Some("tanh") => Op::Tanh,
+                        other => {
+                            bail!("{at} has activation {other:?}, expected \"relu\" or \"tanh\"")
+                        }
+                    },
+                    other => bail!(
+                        "{at} has type {other:?}, expected \"linear\", \"layer_norm\" or \
+                         \"activation\""
+                    ),
+                };
+                width = op.out_width(width);
+                ops.push(op);
+            }
+            Ok((ops, width))
+        };
+        let (trunk, h) = layers("trunk", obs_dim)?;
+        let (policy, logits) = layers("policy", h)?;
+        let (value, value_out) = layers("value", h)?;
+        if value_out != 1 {
+            bail!("`architecture.value` ends in {value_out} outputs, expected 1");
+        }
+        let size = action["size"]
+            .as_u64()
+            .ok_or_else(|| anyhow!("metadata `action` has no `size`"))? as usize;
+        let head = match action["kind"].as_str() {
+            Some("bernoulli") => Head::Bernoulli(size),
+            Some("categorical") => Head::Categorical(size),
+            Some("gaussian") => {
+                let bound = |k: &str| -> Result<Vec<f32>> {
+                    let v: Option<Vec<f32>> = action["bounds"][k]
+                        .as_array()
+                        .and_then(|a| a.iter().map(|x| x.as_f64().map(|x| x as f32)).collect());
+                    v.filter(|v| v.len() == size).ok_or_else(|| {
+                        anyhow!("metadata `action.bounds.{k}` is not {size} numbers")
+                    })
+                };
+                let name = arch["log_std"]
+                    .as_str()
+                    .ok_or_else(|| anyhow!("`architecture.log_std` is not a tensor name"))?;
+                Head::Gaussian {
+                    log_std: tensor(name, size)?
+                        .into_iter()
+                        .map(|v| v.clamp(LOG_STD_RANGE.0, LOG_STD_RANGE.1))
+                        .collect(),
+                    low: bound("low")?,
+                    high: bound("high")?,
+                }
+            }
+            other => bail!(
+                "metadata `action.kind` is {other:?}, expected \"bernoulli\", \"categorical\" or \
+                 \"gaussian\""
+            ),
+        };
+        if logits != head.logits_dim() {
+            bail!(
+                "`architecture.policy` ends in {logits} outputs, but a {} head of size {size} \
+                 needs {}",
+                head.kind(),
+                head.logits_dim()
+            );
+        }
+        Ok(PolicyGraph {
+            env,
+            obs_dim,
+            obs_norm,
+            trunk,
+            policy,
+            value,
+            head,
+        })
+    }
+
+    /// Number of weights (floats) the exported policy carries.
+    pub fn weight_count(&self) -> usize {
+        let ops = self.trunk.iter().chain(&self.policy).chain(&self.value);
+        let layers: usize = ops
+            .map(|op| match op {
+                Op::Linear { w, b, .. } | Op::LayerNorm { w, b, .. } => w.len() + b.len(),
+                _ => 0,
+            })
+            .sum();
+        let norm = self.obs_norm.as_ref().map_or(0, |n| 2 * n.mean.len());
+        let head = match &self.head {
+            Head::Gaussian { log_std, low, high } => log_std.len() + low.len() + high.len(),
+            _ => 0,
+        };
+        layers + norm + head
+    }
+
+    /// The widest vector any layer produces (the C code's scratch buffer size).
+    pub fn max_width(&self) -> usize {
+        let mut widest = self.obs_dim;
+        for (ops, inp) in [
+            (&self.trunk, self.obs_dim),
+            (&self.policy, self.trunk_width()),
+            (&self.value, self.trunk_width()),
+        ] {
+            let mut w = inp;
+            for op in ops {
+                w = op.out_width(w);
+                widest = widest.max(w);
+            }
+        }
+        widest
+    }
+
+    /// Width of the trunk's output (the observation width when there is no trunk).
+    pub fn trunk_width(&self) -> usize {
+        self.trunk
+            .iter()
+            .fold(self.obs_dim, |w, op| op.out_width(w))
+    }
+
+    /// The exported computation in plain f32 Rust, for one raw observation: exactly what the C
+    /// code does, step for step. Used to check the graph against the policy itself.
+    pub fn forward(&self, raw: &[f32]) -> Forward {
+        let mut x: Vec<f32> = raw.to_vec();
+        if let Some(n) = &self.obs_norm {
+            for ((v, m), s) in x.iter_mut().zip(&n.mean).zip(&n.inv_std) {
+                *v = ((*v - m) * s).clamp(-n.clip, n.clip);
+            }
+        }
+        let h = run_ops(&self.trunk, x);
+        let logits = run_ops(&self.policy, h.clone());
+        let value = run_ops(&self.value, h)[0];
+        let (params, action) = match &self.head {
+            Head::Bernoulli(_) => {
+                let p: Vec<f32> = logits.iter().map(|&l| 1.0 / (1.0 + (-l).exp())).collect();
+                let a = p.iter().map(|&p| if p > 0.5 { 1.0 } else { 0.0 }).collect();
+                (p, a)
+            }
+            Head::Categorical(_) => {
+                let max = logits.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+                let e: Vec<f32> = logits.iter().map(|l| (l - max).exp()).collect();
+                let sum: f32 = e.iter().sum();
+                let best = logits
+                    .iter()
+                    .enumerate()
+                    .fold(
+                        (0, f32::NEG_INFINITY),
+                        |b, (i, &l)| if l > b.1 { (i, l) } else { b },
+                    )
+                    .0;
+                (e.iter().map(|v| v / sum).collect(), vec![best as f32])
+            }
+            Head::Gaussian { log_std, low, high } => {
+                let mut p = logits.clone();
+                p.extend(log_std.iter().map(|l| l.exp()));
+                let a = logits
+                    .iter()
+                    .zip(low.iter().zip(high))
+                    .map(|(m, (lo, hi))| m.max(*lo).min(*hi))
+                    .collect();
+                (p, a)
+            }
+        };
+        Forward {
+            action,
+            params,
+            value,
+        }
+    }
+}
+
+fn run_ops(ops: &[Op], mut x: Vec<f32>) -> Vec<f32> {
+    for op in ops {
+        x = match op {
+            Op::Linear { w, b, inp, .. } => w
+                .chunks(*inp)
+                .zip(b)
+                .map(|(row, b)| row.iter().zip(&x).fold(*b, |s, (w, x)| s + w * x))
+                .collect(),
+            Op::LayerNorm { w, b, eps, .. } => {
+                let n = x.len() as f32;
+                let mean = x.iter().sum::<f32>() / n;
+                let var = x.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / n;
+                let d = (var + eps).sqrt();
+                x.iter()
+                    .zip(w.iter().zip(b))
+                    .map(|(v, (w, b))| (v - mean) / d * w + b)
+                    .collect()
+            }
+            Op::Relu => x.into_iter().map(|v| v.max(0.0)).collect(),
+            Op::Tanh => x.into_iter().map(f32::tanh).collect(),
+        };
+    }
+    x
+}
+
+/// What [`export`] wrote.
+#[derive(Debug, Clone)]
+pub struct Written {
+    /// Each file with its size in bytes.
+    pub files: Vec<(PathBuf, u64)>,
+    /// The exported graph (for a summary line).
+    pub graph: PolicyGraph,
+}
+
+/// Loads the policy checkpoint at `checkpoint` (refusing anything `act` would refuse) and writes
+/// the ONNX model to `onnx_path` and/or the C header and source into `c_dir`.
+pub fn export(
+    checkpoint: &Path,
+    onnx_path: Option<&Path>,
+    c_dir: Option<&Path>,
+) -> Result<Written> {
+    let (_, _, ckpt) = load_policy(checkpoint)?;
+    let graph = PolicyGraph::from_checkpoint(&ckpt)?;
+    let mut files = Vec::new();
+    let source = checkpoint.display().to_string();
+    if let Some(path) = onnx_path {
+        let bytes = onnx::to_bytes(&graph, &source, &ckpt.metadata)?;
+        write_file(path, &bytes)?;
+        files.push((path.to_path_buf(), bytes.len() as u64));
+    }
+    if let Some(dir) = c_dir {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("{}: cannot create folder", dir.display()))?;
+        let (header, source) = c::sources(&graph, &source);
+        for (name, text) in [(c::HEADER_NAME, header), (c::SOURCE_NAME, source)] {
+            let path = dir.join(name);
+            write_file(&path, text.as_bytes())?;
+            files.push((path, text.len() as u64));
+        }
+    }
+    Ok(Written { files, graph })
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("{}: cannot create folder", dir.display()))?;
+    }
+    std::fs::write(path, bytes).with_context(|| format!("{}: cannot write", path.display()))
+}
