@@ -249,21 +249,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Inspect(args) => run_inspect(args),
         Command::Act(args) => run_act(args),
         Command::Export(args) => {
-            let w =
-                crate::export::export(&args.checkpoint, args.onnx.as_deref(), args.c.as_deref())?;
-            for (path, bytes) in &w.files {
-                println!("wrote {} ({bytes} bytes)", path.display());
-            }
-            let (g, n) = (&w.graph, w.graph.weight_count());
-            println!(
-                "{} {} policy, {} obs → {} action, {n} weights ({} bytes as f32)",
-                g.env,
-                g.head.kind(),
-                g.obs_dim,
-                g.head.action_dim(),
-                4 * n
-            );
-            Ok(())
+            crate::export::run(&args.checkpoint, args.onnx.as_deref(), args.c.as_deref())
         }
         Command::Sweep(args) => run_sweep(args),
         Command::Bench(args) => {
@@ -481,6 +467,8 @@ fn run_inspect(args: InspectArgs) -> Result<()> {
             Ok(_) => println!("  exports to   {}", crate::export::TARGETS),
             Err(e) => println!("  exports to   nothing: {e}"),
         }
+    } else if format == TABLE_FORMAT {
+        println!("  exports to   nothing (Q-tables are not exported; policies are)");
     }
     Ok(())
 }

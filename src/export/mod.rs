@@ -366,6 +366,17 @@ impl PolicyGraph {
         layers + norm + head
     }
 
+    /// Multiply-adds of one deterministic action (trunk and policy network; the value network
+    /// is not run by `flightschool_act`).
+    pub fn act_multiply_adds(&self) -> usize {
+        let ops = self.trunk.iter().chain(&self.policy);
+        ops.map(|op| match op {
+            Op::Linear { w, .. } => w.len(),
+            _ => 0,
+        })
+        .sum()
+    }
+
     /// The widest vector any layer produces (the C code's scratch buffer size).
     pub fn max_width(&self) -> usize {
         let mut widest = self.obs_dim;
@@ -502,6 +513,26 @@ pub fn export(
         }
     }
     Ok(Written { files, graph })
+}
+
+/// `flightschool export`: [`export`], then one line per file written and a summary line.
+pub fn run(checkpoint: &Path, onnx_path: Option<&Path>, c_dir: Option<&Path>) -> Result<()> {
+    let w = export(checkpoint, onnx_path, c_dir)?;
+    for (path, bytes) in &w.files {
+        println!("wrote {} ({bytes} bytes)", path.display());
+    }
+    let (g, n) = (&w.graph, w.graph.weight_count());
+    println!(
+        "{} {} policy: {} raw observations → {} action values; {n} weights ({} bytes as f32); \
+         {} multiply-adds per action",
+        g.env,
+        g.head.kind(),
+        g.obs_dim,
+        g.head.action_dim(),
+        4 * n,
+        g.act_multiply_adds()
+    );
+    Ok(())
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
