@@ -250,9 +250,8 @@ impl PolicyGraph {
                             .as_u64()
                             .ok_or_else(|| anyhow!("{at}.out is not a size"))?
                             as usize;
-                        let declared = l["in"].as_u64().map(|v| v as usize);
-                        if declared != Some(width) {
-                            bail!("{at} takes {declared:?} inputs, but its input has {width}");
+                        if l["in"].as_u64() != Some(width as u64) {
+                            bail!("{at}.in is {}, but its input has {width} values", l["in"]);
                         }
                         let names = [name("weight")?, name("bias")?];
                         Op::Linear {
@@ -541,4 +540,69 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
             .with_context(|| format!("{}: cannot create folder", dir.display()))?;
     }
     std::fs::write(path, bytes).with_context(|| format!("{}: cannot write", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn tiny() -> (Value, Value, Tensors) {
+        let arch = json!({"obs_dim": 2, "obs_norm": null, "trunk": null, "log_std": null,
+            "policy": [{"type": "linear", "in": 2, "out": 1, "weight": "p.w", "bias": "p.b"}],
+            "value": [{"type": "linear", "in": 2, "out": 1, "weight": "v.w", "bias": "v.b"}]});
+        let action = json!({"kind": "bernoulli", "size": 1, "bounds": null});
+        let mut t = Tensors::new();
+        t.insert("p.w".into(), (vec![1, 2], vec![1.0, -2.0]));
+        t.insert("p.b".into(), (vec![1], vec![0.5]));
+        t.insert("v.w".into(), (vec![1, 2], vec![3.0, 4.0]));
+        t.insert("v.b".into(), (vec![1], vec![-1.0]));
+        (arch, action, t)
+    }
+
+    #[test]
+    fn a_tiny_graph_computes_by_hand() {
+        let (arch, action, t) = tiny();
+        let g = PolicyGraph::from_parts(&arch, &action, &t, "w".into()).unwrap();
+        let f = g.forward(&[1.0, 1.0]);
+        let p = 1.0 / (1.0 + 0.5f32.exp()); // logit 1 − 2 + 0.5 = −0.5
+        assert!((f.params[0] - p).abs() < 1e-7);
+        assert_eq!(f.action, vec![0.0]);
+        assert_eq!(f.value, 6.0);
+        assert_eq!(g.weight_count(), 6);
+        assert_eq!(g.act_multiply_adds(), 2);
+    }
+
+    #[test]
+    fn malformed_metadata_is_refused_naming_the_key() {
+        let (arch, action, t) = tiny();
+        let mut bad = arch.clone();
+        bad["policy"][0]["type"] = json!("conv");
+        let e = PolicyGraph::from_parts(&bad, &action, &t, "w".into()).unwrap_err();
+        assert!(
+            e.to_string().contains("`architecture.policy[0]` has type"),
+            "{e}"
+        );
+        let mut bad = arch.clone();
+        bad["value"][0]["in"] = json!(3);
+        let e = PolicyGraph::from_parts(&bad, &action, &t, "w".into()).unwrap_err();
+        assert!(
+            e.to_string().contains("`architecture.value[0]`.in is 3"),
+            "{e}"
+        );
+        let e = PolicyGraph::from_parts(&arch, &json!({"kind": "beta", "size": 1}), &t, "w".into())
+            .unwrap_err();
+        assert!(e.to_string().contains("action.kind"), "{e}");
+        let mut t2 = t.clone();
+        t2.insert("p.w".into(), (vec![1, 2], vec![f32::NAN, 0.0]));
+        let e = PolicyGraph::from_parts(&arch, &action, &t2, "w".into()).unwrap_err();
+        assert!(
+            e.to_string().contains("`p.w`") && e.to_string().contains("finite"),
+            "{e}"
+        );
+        let mut t3 = t.clone();
+        t3.remove("v.b");
+        let e = PolicyGraph::from_parts(&arch, &action, &t3, "w".into()).unwrap_err();
+        assert!(e.to_string().contains("`v.b` is missing"), "{e}");
+    }
 }
