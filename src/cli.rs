@@ -33,6 +33,8 @@ pub enum Command {
     /// Step worlds with actions read from a JSON file and print every step as JSON (a reference
     /// trajectory, e.g. for checking the Python package against the Rust worlds).
     Rollout(RolloutArgs),
+    /// Export a policy to run without flightschool: ONNX, and/or C99 with no dependencies.
+    Export(ExportArgs),
     /// Measure throughput: the world alone, the policy forward, the update, training end to end.
     Bench(BenchArgs),
     /// Run a grid of configs × settings × seeds in parallel and summarise it.
@@ -122,6 +124,20 @@ pub struct RolloutArgs {
     /// JSON file: a list of steps, each the worlds' actions as one flat list of numbers.
     #[arg(long)]
     pub actions: PathBuf,
+}
+
+/// Arguments of `export`.
+#[derive(Debug, clap::Args)]
+#[command(group(clap::ArgGroup::new("target").required(true).multiple(true).args(["onnx", "c"])))]
+pub struct ExportArgs {
+    /// The policy checkpoint.
+    pub checkpoint: PathBuf,
+    /// Write an ONNX model (opset 13, dynamic batch) here.
+    #[arg(long, value_name = "FILE")]
+    pub onnx: Option<PathBuf>,
+    /// Write flightschool_policy.h and flightschool_policy.c (C99, no malloc) into this folder.
+    #[arg(long = "c", value_name = "DIR")]
+    pub c: Option<PathBuf>,
 }
 
 /// Arguments of `mc-study`.
@@ -259,6 +275,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Inspect(args) => run_inspect(args),
         Command::Act(args) => run_act(args),
         Command::Rollout(args) => run_rollout(args),
+        Command::Export(args) => {
+            crate::export::run(&args.checkpoint, args.onnx.as_deref(), args.c.as_deref())
+        }
         Command::Sweep(args) => run_sweep(args),
         Command::Bench(args) => {
             let config = Config::load(args.config.as_deref(), &args.set)?;
@@ -471,6 +490,12 @@ fn run_inspect(args: InspectArgs) -> Result<()> {
         if let Some(h) = v.get("head").and_then(|h| h.as_str()) {
             println!("    head    {h}");
         }
+        match crate::export::PolicyGraph::from_checkpoint(&ckpt) {
+            Ok(_) => println!("  exports to   {}", crate::export::TARGETS),
+            Err(e) => println!("  exports to   nothing: {e}"),
+        }
+    } else if format == TABLE_FORMAT {
+        println!("  exports to   nothing (Q-tables are not exported; policies are)");
     }
     Ok(())
 }
@@ -506,7 +531,13 @@ fn run_act(args: ActArgs) -> Result<()> {
         crate::policy::DistKind::Categorical => "probs",
         crate::policy::DistKind::Gaussian => "mean_then_std",
     };
-    let out = serde_json::json!({ "kind": policy.kind.as_str(), key: params, "value": values });
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+    let mut actions = policy.act(&obs, true, &mut rng)?.actions;
+    policy.clip_actions(&mut actions);
+    let width = policy.action_width();
+    let action: Vec<&[f32]> = actions.chunks(width).collect();
+    let out = serde_json::json!({ "kind": policy.kind.as_str(), key: params, "value": values,
+                                  "action": action });
     println!("{out}");
     Ok(())
 }
