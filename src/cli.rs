@@ -196,6 +196,10 @@ pub struct EvalArgs {
     /// How many episodes `--trajectories` draws.
     #[arg(long, default_value_t = 5)]
     pub trajectory_episodes: usize,
+    /// Write the evaluation episodes as one self-contained HTML replay (2D or 3D view, works
+    /// offline) to this file.
+    #[arg(long, value_name = "FILE.html")]
+    pub replay: Option<PathBuf>,
 }
 
 /// Arguments of `inspect`.
@@ -340,6 +344,9 @@ fn run_eval(args: EvalArgs) -> Result<()> {
     };
     let (config, report) = match &args.checkpoint {
         Some(path) if peek_format(path)?.as_deref() == Some(TABLE_FORMAT) => {
+            if args.replay.is_some() {
+                anyhow::bail!("{}: --replay needs a network policy, not a Monte Carlo table", path.display());
+            }
             let (table, config) = crate::tabular::mc::load_table(path)?;
             let report = crate::tabular::mc::evaluate_table(&table, &config, &opts);
             (config, report)
@@ -359,10 +366,26 @@ fn run_eval(args: EvalArgs) -> Result<()> {
                     println!("wrote {}", svg.display());
                 }
             }
+            if let Some(html) = &args.replay {
+                use rand::SeedableRng;
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5A5A);
+                let (mut obs, det) = (Vec::new(), !opts.stochastic);
+                let mut act = |raw: &[f32], a: &mut Vec<f32>| {
+                    policy.act_env(raw, false, det, &mut rng, &mut obs, a).map(|_| ())
+                };
+                let name = path.file_name().unwrap_or_default().to_string_lossy();
+                write_replay(html, &config, &mut act, &opts, &name, args.json)?;
+            }
             (config, report)
         }
         None => {
             let config = Config::load(args.config.as_deref(), &args.set)?;
+            if let Some(html) = &args.replay {
+                let w = crate::worlds::make_world(&config);
+                let seed = opts.seed ^ 0xA11CE;
+                let mut act = crate::eval::random_actor(w.action_space(), w.obs_dim(), seed);
+                write_replay(html, &config, &mut act, &opts, "random policy", args.json)?;
+            }
             let results = crate::eval::run_random_episodes(&config, &opts)?;
             (config, crate::eval::summarise(&results, &opts))
         }
@@ -400,6 +423,34 @@ fn run_eval(args: EvalArgs) -> Result<()> {
                 println!("    {k:>2} targets    {:5.1}%", 100.0 * rate);
             }
         }
+    }
+    Ok(())
+}
+
+/// Records `opts.episodes` evaluation episodes flown by `act` and writes them as a replay page.
+fn write_replay(
+    path: &std::path::Path,
+    config: &Config,
+    act: &mut crate::eval::ActFn<'_>,
+    opts: &EvalOptions,
+    who: &str,
+    quiet: bool,
+) -> Result<()> {
+    let title = format!(
+        "{}: {who}, {} evaluation episodes (seed {})",
+        config.world_label(),
+        opts.episodes,
+        opts.seed
+    );
+    let replay = crate::viz::replay::record_replay(config, act, opts.episodes, opts.seed, &title)?;
+    let bytes = replay.write_html(path)?;
+    if !quiet {
+        println!(
+            "wrote {} ({} episodes, {:.0} KB)",
+            path.display(),
+            replay.episodes.len(),
+            bytes as f64 / 1024.0
+        );
     }
     Ok(())
 }

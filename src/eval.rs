@@ -128,9 +128,19 @@ pub fn run_episodes(
 /// their bounds, choices uniform): the baseline a learning test must beat.
 pub fn run_random_episodes(config: &Config, opts: &EvalOptions) -> Result<Vec<EpisodeResult>> {
     let world = make_world(config);
-    let (space, obs_dim) = (world.action_space(), world.obs_dim());
-    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0xA11CE);
-    run_episodes_with(config, opts, &mut |raw, actions| {
+    let mut act = random_actor(world.action_space(), world.obs_dim(), opts.seed ^ 0xA11CE);
+    run_episodes_with(config, opts, &mut act)
+}
+
+/// The uniformly random policy of [`run_random_episodes`] as an action chooser for worlds of
+/// `obs_dim` observations and action space `space`, drawing from a generator seeded by `seed`.
+pub fn random_actor(
+    space: ActionSpace,
+    obs_dim: usize,
+    seed: u64,
+) -> impl FnMut(&[f32], &mut Vec<f32>) -> Result<()> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    move |raw, actions| {
         let n = raw.len() / obs_dim;
         actions.clear();
         for _ in 0..n {
@@ -145,7 +155,7 @@ pub fn run_random_episodes(config: &Config, opts: &EvalOptions) -> Result<Vec<Ep
             }
         }
         Ok(())
-    })
+    }
 }
 
 /// Chooses every world's action: `act(raw observations, actions out)`.

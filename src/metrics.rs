@@ -2,7 +2,7 @@
 //! reader the sweep uses, and the rolling episode window. The algorithms fill [`UpdateStats`];
 //! everything that writes or reads the file goes through this module.
 
-use crate::worlds::EpisodeRecord;
+use crate::worlds::{EpisodeRecord, MAX_REWARD_TERMS};
 use anyhow::{Context, Result};
 use std::collections::VecDeque;
 use std::io::Write;
@@ -56,6 +56,25 @@ pub struct MetricsRow {
     pub wall_s: f32,
     /// Deterministic success rate on held-out episodes, when this update was evaluated.
     pub eval_success_rate: Option<f32>,
+    /// Each named reward term's mean per episode over the last episodes (the reward-term
+    /// breakdown); written as extra `term_<name>` columns after [`COLUMNS`].
+    pub terms: TermMeans,
+}
+
+/// The reward-term breakdown of one metrics row: the world's term names and each term's sum
+/// per episode, averaged over the episode window. Empty (no names) where not tracked.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TermMeans {
+    /// The world's reward-term names ([`crate::worlds::World::reward_terms`]).
+    pub names: &'static [&'static str],
+    /// Mean per episode of each term, in `names` order (the rest are 0); `None` when no
+    /// episode in the window tracked its terms (the columns are then left empty).
+    pub means: Option<[f32; MAX_REWARD_TERMS]>,
+}
+
+/// Header names of the reward-term columns for terms `names`: `term_<name>`.
+pub fn term_columns(names: &[&str]) -> Vec<String> {
+    names.iter().map(|n| format!("term_{n}")).collect()
 }
 
 /// Column names of `metrics.csv`, in order.
@@ -104,6 +123,14 @@ impl MetricsRow {
                 .map(|v| format!("{v:.4}"))
                 .unwrap_or_default(),
         ]
+        .into_iter()
+        .chain((0..self.terms.names.len()).map(|i| {
+            self.terms
+                .means
+                .map(|m| format!("{:.4}", m[i]))
+                .unwrap_or_default()
+        }))
+        .collect()
     }
 }
 
@@ -117,6 +144,19 @@ impl CsvLog {
     pub fn create(path: &Path) -> std::io::Result<CsvLog> {
         let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
         writeln!(file, "{}", COLUMNS.join(","))?;
+        Ok(CsvLog { file })
+    }
+
+    /// Like [`CsvLog::create`], with one `term_<name>` column per reward term after [`COLUMNS`]
+    /// (rows then carry [`MetricsRow::terms`] with the same names).
+    pub fn create_with_terms(path: &Path, names: &[&str]) -> std::io::Result<CsvLog> {
+        let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
+        let header: Vec<String> = COLUMNS
+            .iter()
+            .map(|c| c.to_string())
+            .chain(term_columns(names))
+            .collect();
+        writeln!(file, "{}", header.join(","))?;
         Ok(CsvLog { file })
     }
 
@@ -154,6 +194,26 @@ impl EpisodeWindow {
         let succ = self.recent.iter().filter(|e| e.success).count() as f32 / n;
         let len = self.recent.iter().map(|e| e.length as f32).sum::<f32>() / n;
         (ret, succ, len)
+    }
+
+    /// Each reward term's mean per episode over the window's episodes that tracked their terms
+    /// (`names`: the world's term names); zeros when none did.
+    pub fn term_means(&self, names: &'static [&'static str]) -> TermMeans {
+        let mut means = [0.0; MAX_REWARD_TERMS];
+        let mut n = 0usize;
+        for terms in self.recent.iter().filter_map(|e| e.terms) {
+            n += 1;
+            for (m, t) in means.iter_mut().zip(terms) {
+                *m += t;
+            }
+        }
+        for m in &mut means {
+            *m /= n.max(1) as f32;
+        }
+        TermMeans {
+            names,
+            means: (n > 0).then_some(means),
+        }
     }
 
     /// Mean targets reached per episode over the window; 0 when empty.

@@ -75,7 +75,7 @@ pub fn train_network(config: &Config, opts: &TrainOptions) -> Result<TrainReport
         })?;
     }
     let mut algo = make_algorithm(config, &policy)?;
-    let mut log = CsvLog::create(&run_dir.join("metrics.csv"))
+    let mut log = CsvLog::create_with_terms(&run_dir.join("metrics.csv"), env.reward_terms())
         .with_context(|| format!("{}: cannot write metrics.csv", run_dir.display()))?;
 
     let total = config.train.total_steps;
@@ -123,6 +123,7 @@ pub fn train_network(config: &Config, opts: &TrainOptions) -> Result<TrainReport
             steps_per_second: ((env_steps - start_steps) as f64 / wall.max(1e-9)) as f32,
             wall_s: wall as f32,
             eval_success_rate: None,
+            terms: window.term_means(env.reward_terms()),
         };
         if env_steps >= next_eval {
             next_eval += config.train.eval_every;

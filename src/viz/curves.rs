@@ -191,5 +191,32 @@ pub fn learning_curves(path: &Path, title: &str, rows: &[MetricsRow]) -> Result<
             ),
         );
     }
+    if let Some(panel) = reward_terms_panel(rows) {
+        panels.push(panel);
+    }
     draw_panels(path, title, &panels, 3)
+}
+
+/// The reward-term breakdown: each named term's mean per episode (last 100 episodes) against
+/// env steps, or `None` when the rows carry no terms.
+pub fn reward_terms_panel(rows: &[MetricsRow]) -> Option<Panel> {
+    let names = rows.iter().find(|r| r.terms.means.is_some())?.terms.names;
+    let lines = names
+        .iter()
+        .enumerate()
+        .map(|(i, name)| Line {
+            label: name.to_string(),
+            points: rows
+                .iter()
+                .filter(|r| r.episodes > 0)
+                .filter_map(|r| r.terms.means.map(|m| (r.env_steps as f64, m[i] as f64)))
+                .collect(),
+            band: Vec::new(),
+        })
+        .collect();
+    Some(Panel {
+        title: "reward terms (mean per episode)".to_string(),
+        x_label: "env steps".to_string(),
+        lines,
+    })
 }

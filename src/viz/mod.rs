@@ -1,9 +1,10 @@
 //! Drawing, above the worlds and the policies: learning curves ([`curves`]), sweep and study
-//! panels, and flown trajectories ([`trajectories`], with the one recorder that flies a policy
-//! through any world). Worlds know nothing of plotting; every function here returns an error
+//! panels, flown trajectories ([`trajectories`], with the one recorder that flies a policy
+//! through any world) and self-contained HTML replays of evaluation episodes ([`replay`]). Worlds know nothing of plotting; every function here returns an error
 //! that names the file it could not write.
 
 pub mod curves;
+pub mod replay;
 pub mod trajectories;
 
 pub use curves::{draw_panels, draw_panels_sized, learning_curves, Line, Panel};

@@ -8,7 +8,7 @@
 //! Episode seeds come from the vector's own seeded generator, drawn in world order, so a run is
 //! the same whether the worlds step on one thread or many.
 
-use super::{ActionSpace, Info, Outcome, Step, World};
+use super::{ActionSpace, Info, Outcome, Step, World, MAX_REWARD_TERMS};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -34,6 +34,9 @@ pub struct EpisodeRecord {
     pub success: bool,
     /// Targets (goals, pickups) reached in the episode.
     pub targets: u32,
+    /// Each named reward term summed over the episode (in [`World::reward_terms`] order), when
+    /// the code that ran the episode tracked them ([`VecEnv`] does).
+    pub terms: Option<[f32; MAX_REWARD_TERMS]>,
 }
 
 impl EpisodeRecord {
@@ -45,6 +48,7 @@ impl EpisodeRecord {
             outcome: last.end_outcome(),
             success: last.success,
             targets: last.targets,
+            terms: None,
         }
     }
 }
@@ -63,6 +67,7 @@ pub struct VecEnv {
     pub steps: Vec<Step>,
     returns: Vec<f32>,
     lengths: Vec<u32>,
+    term_sums: Vec<[f32; MAX_REWARD_TERMS]>,
     finished: Vec<EpisodeRecord>,
     rng: ChaCha8Rng,
     pool: Option<Arc<rayon::ThreadPool>>,
@@ -92,6 +97,7 @@ impl VecEnv {
             ],
             returns: vec![0.0; n],
             lengths: vec![0; n],
+            term_sums: vec![[0.0; MAX_REWARD_TERMS]; n],
             finished: Vec::new(),
             rng: ChaCha8Rng::seed_from_u64(seed),
             pool: None,
@@ -166,14 +172,16 @@ impl VecEnv {
             let step = self.steps[i];
             self.returns[i] += step.reward;
             self.lengths[i] += 1;
+            for (sum, t) in self.term_sums[i].iter_mut().zip(step.info.terms) {
+                *sum += t;
+            }
             if step.terminated || step.truncated {
                 let row = i * d..(i + 1) * d;
                 self.final_obs[row.clone()].copy_from_slice(&self.obs[row.clone()]);
-                self.finished.push(EpisodeRecord::ended(
-                    self.returns[i],
-                    self.lengths[i],
-                    &step.info,
-                ));
+                let mut record =
+                    EpisodeRecord::ended(self.returns[i], self.lengths[i], &step.info);
+                record.terms = Some(std::mem::take(&mut self.term_sums[i]));
+                self.finished.push(record);
                 self.returns[i] = 0.0;
                 self.lengths[i] = 0;
                 let s = self.rng.random::<u64>();
@@ -192,6 +200,7 @@ impl VecEnv {
         let d = self.obs_dim;
         self.returns[i] = 0.0;
         self.lengths[i] = 0;
+        self.term_sums[i] = [0.0; MAX_REWARD_TERMS];
         self.worlds[i].reset(seed, &mut self.obs[i * d..(i + 1) * d]);
     }
 }
