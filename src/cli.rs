@@ -345,7 +345,10 @@ fn run_eval(args: EvalArgs) -> Result<()> {
     let (config, report) = match &args.checkpoint {
         Some(path) if peek_format(path)?.as_deref() == Some(TABLE_FORMAT) => {
             if args.replay.is_some() {
-                anyhow::bail!("{}: --replay needs a network policy, not a Monte Carlo table", path.display());
+                anyhow::bail!(
+                    "{}: --replay needs a network policy, not a Monte Carlo table",
+                    path.display()
+                );
             }
             let (table, config) = crate::tabular::mc::load_table(path)?;
             let report = crate::tabular::mc::evaluate_table(&table, &config, &opts);
@@ -371,7 +374,9 @@ fn run_eval(args: EvalArgs) -> Result<()> {
                 let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5A5A);
                 let (mut obs, det) = (Vec::new(), !opts.stochastic);
                 let mut act = |raw: &[f32], a: &mut Vec<f32>| {
-                    policy.act_env(raw, false, det, &mut rng, &mut obs, a).map(|_| ())
+                    policy
+                        .act_env(raw, false, det, &mut rng, &mut obs, a)
+                        .map(|_| ())
                 };
                 let name = path.file_name().unwrap_or_default().to_string_lossy();
                 write_replay(html, &config, &mut act, &opts, &name, args.json)?;

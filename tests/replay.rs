@@ -13,10 +13,8 @@ fn bin() -> Command {
 }
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!(
-        "flightschool-replay-{}-{name}",
-        std::process::id()
-    ));
+    let dir =
+        std::env::temp_dir().join(format!("flightschool-replay-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
@@ -55,7 +53,10 @@ fn embedded(html: &str, id: &str) -> String {
 
 fn payload(path: &Path) -> (serde_json::Value, String) {
     let html = std::fs::read_to_string(path).unwrap();
-    assert!(!html.contains("src=\"http"), "the page must not load anything");
+    assert!(
+        !html.contains("src=\"http"),
+        "the page must not load anything"
+    );
     let data = serde_json::from_str(&embedded(&html, "payload")).unwrap();
     (data, embedded(&html, "three-src"))
 }
@@ -121,12 +122,22 @@ fn a_trained_policy_replays_the_episodes_eval_ran_and_training_logs_reward_terms
     let eps = data["episodes"].as_array().unwrap();
     assert_eq!(eps.len(), 6);
     // The same episodes as the evaluation: outcome shares and mean return agree.
-    let mean: f64 = eps.iter().map(|e| e["return"].as_f64().unwrap()).sum::<f64>() / 6.0;
+    let mean: f64 = eps
+        .iter()
+        .map(|e| e["return"].as_f64().unwrap())
+        .sum::<f64>()
+        / 6.0;
     let want = report["mean_return"].as_f64().unwrap();
     assert!((mean - want).abs() < 0.02, "replay {mean} vs eval {want}");
     for (name, rate) in report["outcomes"].as_object().unwrap() {
-        let n = eps.iter().filter(|e| e["outcome"] == *name.as_str()).count();
-        assert!((n as f64 / 6.0 - rate.as_f64().unwrap()).abs() < 1e-9, "{name}");
+        let n = eps
+            .iter()
+            .filter(|e| e["outcome"] == *name.as_str())
+            .count();
+        assert!(
+            (n as f64 / 6.0 - rate.as_f64().unwrap()).abs() < 1e-9,
+            "{name}"
+        );
     }
     let dt = data["dt"].as_f64().unwrap();
     let stride = data["stride"].as_u64().unwrap();
@@ -134,13 +145,20 @@ fn a_trained_policy_replays_the_episodes_eval_ran_and_training_logs_reward_terms
     for e in eps {
         let steps = e["steps"].as_u64().unwrap();
         let x = channel(&data, e, "x");
-        assert_eq!(x.len() as u64, steps / stride + 1 + (steps % stride != 0) as u64);
+        assert_eq!(
+            x.len() as u64,
+            steps / stride + 1 + (steps % stride != 0) as u64
+        );
         assert!(x.iter().all(|v| (-1.0..=9.0).contains(v)));
-        for name in ["y", "ang", "spd", "tilt", "a0", "a1", "a2", "fuel", "r0", "r1", "r2"] {
+        for name in [
+            "y", "ang", "spd", "tilt", "a0", "a1", "a2", "fuel", "r0", "r1", "r2",
+        ] {
             assert_eq!(channel(&data, e, name).len(), x.len(), "{name}");
         }
         // The reward terms, cumulated, end at the episode's return.
-        let total: f64 = (0..3).map(|t| *channel(&data, e, &format!("r{t}")).last().unwrap()).sum();
+        let total: f64 = (0..3)
+            .map(|t| *channel(&data, e, &format!("r{t}")).last().unwrap())
+            .sum();
         let ret = e["return"].as_f64().unwrap();
         assert!((total - ret).abs() < 0.05, "terms {total} vs return {ret}");
         let fuel = channel(&data, e, "fuel");
@@ -175,7 +193,7 @@ fn a_3d_replay_carries_three_js_the_vehicle_and_the_obstacles() {
             .map(|c| channel(&data, e, c))
             .collect();
         for i in 0..q[0].len() {
-            let n = (0..4).map(|c| q[c][i] * q[c][i]).sum::<f64>().sqrt();
+            let n = q.iter().map(|c| c[i] * c[i]).sum::<f64>().sqrt();
             assert!((n - 1.0).abs() < 1e-3, "unit quaternion, got {n}");
         }
         assert!(!e["visited"].as_array().unwrap().is_empty(), "a target");

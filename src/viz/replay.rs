@@ -400,7 +400,7 @@ pub fn record_replay(
                 put(name, &|i| samples[i].target.unwrap_or_default()[c]);
             }
         }
-        for t in 0..terms.len() {
+        for (t, _) in terms.iter().enumerate() {
             put(&format!("r{t}"), &|i| sums[i][t]);
         }
         out.push(ReplayEpisode {

@@ -178,8 +178,7 @@ impl VecEnv {
             if step.terminated || step.truncated {
                 let row = i * d..(i + 1) * d;
                 self.final_obs[row.clone()].copy_from_slice(&self.obs[row.clone()]);
-                let mut record =
-                    EpisodeRecord::ended(self.returns[i], self.lengths[i], &step.info);
+                let mut record = EpisodeRecord::ended(self.returns[i], self.lengths[i], &step.info);
                 record.terms = Some(std::mem::take(&mut self.term_sums[i]));
                 self.finished.push(record);
                 self.returns[i] = 0.0;

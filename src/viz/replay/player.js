@@ -192,7 +192,7 @@ class Player {
 
   drawPlot() {
     const cv = this.plot, g = cv.getContext("2d"), e = this.episode, terms = this.data.terms;
-    const w = cv.width, h = cv.height, L = 44, R = 8, T = 8, B = 20;
+    const w = cv.width, h = cv.height, L = 44, R = 8, B = 20, T = 12 + Math.ceil((terms.length + 1) / 2) * 13;
     g.fillStyle = "#fff"; g.fillRect(0, 0, w, h);
     const total = new Float64Array(e.frames);
     terms.forEach((_, i) => { const c = e.ch["r" + i]; for (let j = 0; j < e.frames; j++) total[j] += c[j]; });
@@ -223,7 +223,7 @@ class Player {
     names.forEach((n, i) => {
       const val = i < terms.length ? s.v("r" + i) : terms.reduce((a, _, k) => a + s.v("r" + k), 0);
       g.fillStyle = i < terms.length ? TERM_COLOURS[i % TERM_COLOURS.length] : "#000";
-      g.fillText(`${n} ${fmt(val, 2)}`, L + 6 + (i % 2) * 150, T + 12 + Math.floor(i / 2) * 13);
+      g.fillText(`${n} ${fmt(val, 2)}`, L + (i % 2) * 170, 11 + Math.floor(i / 2) * 13);
     });
   }
 
@@ -322,8 +322,8 @@ class View2D {
     }
     g.restore();
     // scale bar
-    g.strokeStyle = "#333"; g.lineWidth = 2; g.beginPath(); g.moveTo(16, H - 14); g.lineTo(16 + k, H - 14); g.stroke();
-    g.fillStyle = "#333"; g.font = "12px sans-serif"; g.textAlign = "left"; g.fillText("1 m", 20 + k, H - 10);
+    g.strokeStyle = "#333"; g.lineWidth = 2; g.beginPath(); g.moveTo(W - 50 - k, H - 14); g.lineTo(W - 50, H - 14); g.stroke();
+    g.fillStyle = "#333"; g.font = "12px sans-serif"; g.textAlign = "left"; g.fillText("1 m", W - 44, H - 10);
   }
   ink() {
     const g = this.g, px = g.getImageData(0, 0, this.cv.width, this.cv.height).data;
@@ -379,8 +379,8 @@ class View3D {
     this.drop = new T.Line(this.dropGeom, new T.LineBasicMaterial({ color: 0x777777 })); scene.add(this.drop);
     this.vehicle = this.buildVehicle(); scene.add(this.vehicle);
     // orbit camera
-    this.centre = new T.Vector3((x0 + x1) / 2, (y0 + y1) / 2, Math.min(1.2, z1 / 2));
-    this.az = -Math.PI / 2 + 0.5; this.el = 0.45; this.dist = span * 1.35;
+    this.centre = new T.Vector3((x0 + x1) / 2, (y0 + y1) / 2, Math.min(1.0, z1 / 2));
+    this.az = -Math.PI / 2 + 0.5; this.el = 0.5; this.dist = span * 1.6;
     this.setupOrbit();
     document.getElementById("hint").textContent =
       "drag: orbit · shift-drag: pan · wheel: zoom" + (sc.draw_scale > 1 ? ` · vehicle drawn ×${sc.draw_scale}` : "");
