@@ -6,7 +6,7 @@
 //! the file, decompressed by the browser's `DecompressionStream`.
 //!
 //! Size: frames are kept at about 20 per second of flight (every `stride`-th control step and
-//! the last), each channel quantised to a fixed step (1 mm, 1e-4 of a quaternion component,
+//! the last; actuator commands averaged over the steps between), each channel quantised to a fixed step (1 mm, 1e-4 of a quaternion component,
 //! 0.01 of a command or reward) and delta-coded before compression. The player interpolates
 //! between kept frames.
 
@@ -247,7 +247,7 @@ impl Viewed {
                     crate::config::VehicleName::Tailsitter => {
                         let t = &config.tailsitter;
                         json!({
-                            "vehicle": "tailsitter", "draw_scale": 1.0,
+                            "vehicle": "tailsitter", "draw_scale": 2.0,
                             "body_half": t.body_half, "rotor_offset": t.rotor_offset,
                             "elevon_offset": t.elevon_offset, "elevon_arm": t.elevon_arm,
                             "actuators": ["left rotor", "right rotor", "left elevon",
@@ -317,7 +317,7 @@ pub fn record_replay(
     let config = &config.for_evaluation();
     let mut viewed = Viewed::new(config);
     let dt = viewed.control_dt(config);
-    let stride = ((1.0 / dt) / FRAMES_PER_SECOND).round().max(1.0) as u32;
+    let stride = ((1.0 / dt) / FRAMES_PER_SECOND + 1e-3).round().max(1.0) as u32;
     let terms: Vec<String> = viewed
         .world()
         .reward_terms()
@@ -388,8 +388,20 @@ pub fn record_replay(
         }
         put("spd", &|i| samples[i].speed);
         put("tilt", &|i| samples[i].tilt_deg);
+        // Actuators: the mean command over the steps a kept frame stands for (a bang-bang
+        // thruster shows its duty cycle rather than whichever step was kept).
+        let mut duty = vec![[0.0f32; 4]; samples.len()];
+        let mut from = 0;
+        for &i in &keep {
+            let span = (from + 1).min(i)..=i;
+            let n = span.clone().count().max(1) as f32;
+            for c in 0..4 {
+                duty[i][c] = span.clone().map(|s| samples[s].act[c]).sum::<f32>() / n;
+            }
+            from = i;
+        }
         for c in 0..n_act {
-            put(&format!("a{c}"), &|i| samples[i].act[c]);
+            put(&format!("a{c}"), &|i| duty[i][c]);
         }
         if samples[0].fuel.is_some() {
             put("fuel", &|i| samples[i].fuel.unwrap_or(0.0));

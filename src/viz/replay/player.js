@@ -380,7 +380,7 @@ class View3D {
     this.vehicle = this.buildVehicle(); scene.add(this.vehicle);
     // orbit camera
     this.centre = new T.Vector3((x0 + x1) / 2, (y0 + y1) / 2, Math.min(1.0, z1 / 2));
-    this.az = -Math.PI / 2 + 0.5; this.el = 0.5; this.dist = span * 1.6;
+    this.az = -Math.PI / 2 + 0.5; this.el = 0.5; this.dist = span * 1.3;
     this.setupOrbit();
     document.getElementById("hint").textContent =
       "drag: orbit · shift-drag: pan · wheel: zoom" + (sc.draw_scale > 1 ? ` · vehicle drawn ×${sc.draw_scale}` : "");
@@ -410,6 +410,7 @@ class View3D {
       nose.rotation.z = -Math.PI / 2; nose.position.set(a * 0.5, 0, 0); g.add(nose);
       for (const [x, y] of [[d, d], [d, -d], [-d, -d], [-d, d]]) addRotor(x, y, a * 0.1, a * 0.55);
     } else {
+      g.scale.setScalar(s);
       const [hx, hy, hz] = sc.body_half;
       const wing = new T.Mesh(new T.BoxGeometry(2 * hx, 2 * hy, 2 * hz), new T.MeshStandardMaterial({ color: 0x3b6ea8 }));
       g.add(wing);
