@@ -40,7 +40,13 @@ class Player {
     this.dim = data.scene.dim;
     this.episodes = data.episodes.map((e) => decodeEpisode(e, data.scales, data.dt, data.stride));
     this.ep = 0; this.t = 0; this.playing = false; this.speed = 1;
-    this.view = this.dim === 3 ? new View3D(this) : new View2D(this);
+    try {
+      this.view = this.dim === 3 ? new View3D(this) : new View2D(this);
+    } catch (e) {
+      // No WebGL (or no canvas): keep the readouts and the plot, say why the view is empty.
+      __report("view: " + (e && e.message || e));
+      this.view = { draw() {}, episodeChanged() {}, ink() { return 0; } };
+    }
     this.plot = document.getElementById("plot");
     this.setupControls();
     this.setupReadouts();
@@ -525,7 +531,7 @@ function parseHash() {
 
 (async function main() {
   const data = JSON.parse(await unpack(document.getElementById("payload").textContent));
-  if (data.scene.dim === 3) {
+  if (data.scene.dim === 3 && !window.THREE) {
     const s = document.createElement("script");
     s.textContent = await unpack(document.getElementById("three-src").textContent);
     document.head.appendChild(s);
