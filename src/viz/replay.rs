@@ -395,13 +395,12 @@ pub fn record_replay(
         for &i in &keep {
             let span = (from + 1).min(i)..=i;
             let n = span.clone().count().max(1) as f32;
-            for c in 0..4 {
-                duty[i][c] = span.clone().map(|s| samples[s].act[c]).sum::<f32>() / n;
-            }
+            duty[i] =
+                std::array::from_fn(|c| span.clone().map(|s| samples[s].act[c]).sum::<f32>() / n);
             from = i;
         }
-        for c in 0..n_act {
-            put(&format!("a{c}"), &|i| duty[i][c]);
+        for (c, name) in ["a0", "a1", "a2", "a3"].iter().enumerate().take(n_act) {
+            put(name, &|i| duty[i][c]);
         }
         if samples[0].fuel.is_some() {
             put("fuel", &|i| samples[i].fuel.unwrap_or(0.0));
