@@ -22,16 +22,7 @@ pub fn build(config: &Config) -> Result<(ActorCritic, VecEnv, ChaCha8Rng)> {
     let worlds: Vec<_> = (0..config.env.num_envs)
         .map(|_| make_world(config))
         .collect();
-    let mut env = VecEnv::new(worlds, rng.random());
-    if config.env.threads > 1 {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(config.env.threads)
-            .build()
-            .map_err(|e| {
-                anyhow::anyhow!("cannot start {} world threads: {e}", config.env.threads)
-            })?;
-        env = env.with_pool(std::sync::Arc::new(pool));
-    }
+    let env = VecEnv::new(worlds, rng.random());
     let mut policy = ActorCritic::new(&config.policy, env.obs_dim(), env.action_space(), &mut rng)?;
     policy.fused = config.train.fused;
     Ok((policy, env, rng))

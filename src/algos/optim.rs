@@ -156,45 +156,31 @@ pub fn clip_grad_norm(grads: &mut GradStore, vars: &[Var], max_norm: f32) -> Res
     Ok(norm)
 }
 
-/// Data-parallel gradients of one minibatch of `len` samples: splits `0..len` into at most
-/// `threads` contiguous slices, runs `f` on each slice on its own scoped thread (the calling
-/// thread takes the first), and merges the slices' gradients of `vars` into their size-weighted
-/// mean — the minibatch's gradient, up to the order of float sums. With one slice the gradient
-/// is `f`'s own, untouched. Returns the merged gradients and each slice's (size, what `f`
-/// measured besides), in order.
+/// Data-parallel gradients of one minibatch of `len` samples: splits `0..len` into one
+/// contiguous slice per thread of `pool` (one slice without a pool), runs `f` on each slice on
+/// the pool's long-lived threads, and merges the slices' gradients of `vars` into their
+/// size-weighted mean — the minibatch's gradient, up to the order of float sums. With one slice
+/// the gradient is `f`'s own, untouched. Returns the merged gradients and each slice's (size,
+/// what `f` measured besides), in order.
 pub fn data_parallel_grads<T: Send>(
     len: usize,
-    threads: usize,
+    pool: Option<&rayon::ThreadPool>,
     vars: &[Var],
     f: impl Fn(Range<usize>) -> Result<(GradStore, T)> + Sync,
 ) -> Result<(GradStore, Vec<(usize, T)>)> {
+    use rayon::prelude::*;
+    let threads = pool.map_or(1, |p| p.current_num_threads());
     let parts = threads.clamp(1, len.max(1));
     let size = len.div_ceil(parts).max(1);
     let slices: Vec<Range<usize>> = (0..len)
         .step_by(size)
         .map(|a| a..(a + size).min(len))
         .collect();
-    let results: Vec<Result<(GradStore, T)>> = if slices.len() <= 1 {
-        vec![f(0..len)]
-    } else {
-        let f = &f;
-        std::thread::scope(|scope| {
-            let handles: Vec<_> = slices[1..]
-                .iter()
-                .map(|r| {
-                    let r = r.clone();
-                    scope.spawn(move || f(r))
-                })
-                .collect();
-            let first = f(slices[0].clone());
-            std::iter::once(first)
-                .chain(
-                    handles
-                        .into_iter()
-                        .map(|h| h.join().expect("a gradient thread panicked")),
-                )
-                .collect()
-        })
+    let results: Vec<Result<(GradStore, T)>> = match pool {
+        Some(pool) if slices.len() > 1 => {
+            pool.install(|| slices.par_iter().map(|r| f(r.clone())).collect())
+        }
+        _ => vec![f(0..len)],
     };
     let mut parts = results.into_iter().collect::<Result<Vec<_>>>()?.into_iter();
     let sizes: Vec<usize> = slices.iter().map(|r| r.len()).collect();

@@ -16,7 +16,8 @@ use std::time::{Duration, Instant};
 /// The PPO learner: its hyperparameters, optimiser and rollout buffer.
 pub struct Ppo {
     cfg: PpoConfig,
-    threads: usize,
+    /// Long-lived threads for the data-parallel minibatch gradients (`train.threads` > 1).
+    pool: Option<rayon::ThreadPool>,
     state: OnPolicy,
     /// Largest |ratio − 1| on the first minibatch of the first epoch of the latest update
     /// (0 up to float rounding: the policy has not moved yet). Unit tests only.
@@ -134,8 +135,20 @@ impl Ppo {
             policy.fused,
         )?;
         let state = OnPolicy::new(optim, cfg.normalize_rewards, num_envs);
+        let pool = if threads > 1 {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .thread_name(|i| format!("flightschool-grad-{i}"))
+                .build()
+                .map_err(|e| {
+                    candle_core::Error::Msg(format!("cannot start {threads} gradient threads: {e}"))
+                })?;
+            Some(pool)
+        } else {
+            None
+        };
         Ok(Ppo {
-            threads: threads.max(1),
+            pool,
             cfg,
             state,
             #[cfg(test)]
@@ -180,9 +193,10 @@ impl Algorithm for Ppo {
                     super::normalize(&mut adv);
                 }
                 // `train.threads` slices of the minibatch, their gradients merged (see optim).
-                let (mut grads, parts) = data_parallel_grads(mb.len(), self.threads, &vars, |s| {
-                    slice_grads(policy, r, c, &mb[s.clone()], &adv[s])
-                })?;
+                let (mut grads, parts) =
+                    data_parallel_grads(mb.len(), self.pool.as_ref(), &vars, |s| {
+                        slice_grads(policy, r, c, &mb[s.clone()], &adv[s])
+                    })?;
                 let n = mb.len() as f32;
                 let forward_time = parts[0].1.forward_time;
                 self.state.loss_forward += forward_time;

@@ -44,10 +44,6 @@ pub struct EnvSection {
     pub name: EnvName,
     /// Number of worlds stepped side by side.
     pub num_envs: usize,
-    /// Threads that step the worlds in parallel during training. Results do not depend on it.
-    /// It pays for the 3D worlds (tens of µs a step); the 2D worlds step in ~2 µs and run
-    /// fastest on one.
-    pub threads: usize,
 }
 
 impl Default for EnvSection {
@@ -55,7 +51,6 @@ impl Default for EnvSection {
         EnvSection {
             name: EnvName::Landing2d,
             num_envs: 8,
-            threads: 1,
         }
     }
 }
@@ -64,6 +59,5 @@ impl EnvSection {
     /// Checks `[env]`'s ranges into `c`.
     pub(super) fn validate(&self, c: &mut Checker) {
         c.at_least("env.num_envs", self.num_envs, 1);
-        c.at_least("env.threads", self.threads, 1);
     }
 }
