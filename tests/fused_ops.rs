@@ -390,54 +390,28 @@ fn build(c: &Case, batch: usize, seed: u64) -> Built {
     }
 }
 
-/// Loss and gradients (actor θ, critic θ, log-std) through the fused ops.
-fn fused_grads(b: &Built) -> (f32, Vec<f32>, Vec<f32>, Vec<f32>) {
+/// Loss and gradients (actor θ, critic θ, log-std) through the fused ops, or through the plain
+/// composition when `fused` is off.
+fn grads(b: &Built, fused: bool) -> (f32, Vec<f32>, Vec<f32>, Vec<f32>) {
     let dev = &Device::Cpu;
     let va = Var::from_slice(&b.pa, b.pa.len(), dev).unwrap();
     let vc = Var::from_slice(&b.pc, b.pc.len(), dev).unwrap();
     let vl = Var::from_slice(&b.log_std, b.log_std.len(), dev).unwrap();
     let x = Tensor::from_slice(&b.x, (b.batch, b.actor.in_dim), dev).unwrap();
-    let head = net_forward(&b.actor, &x, va.as_tensor()).unwrap();
-    let value = net_forward(&b.critic, &x, vc.as_tensor()).unwrap();
     let gauss = b.spec.kind == DistKind::Gaussian;
-    let (loss, _stats) = policy_loss(
-        b.spec,
-        Arc::new(b.data.clone()),
-        &head,
-        Some(&value),
-        gauss.then(|| vl.as_tensor()),
-    )
-    .unwrap();
-    let g = loss.backward().unwrap();
-    let get = |v: &Var| {
-        g.get(v.as_tensor())
-            .map(vec1)
-            .unwrap_or_else(|| vec![0.0; v.elem_count()])
+    let log_std = gauss.then(|| vl.as_tensor());
+    let loss = if fused {
+        let head = net_forward(&b.actor, &x, va.as_tensor()).unwrap();
+        let value = net_forward(&b.critic, &x, vc.as_tensor()).unwrap();
+        let data = Arc::new(b.data.clone());
+        policy_loss(b.spec, data, &head, Some(&value), log_std)
+            .unwrap()
+            .0
+    } else {
+        let head = net_forward_plain(&b.actor, &x, va.as_tensor()).unwrap();
+        let value = net_forward_plain(&b.critic, &x, vc.as_tensor()).unwrap();
+        plain_loss(&b.spec, &b.data, &head, &value, log_std)
     };
-    (
-        loss.to_scalar().unwrap(),
-        get(&va),
-        get(&vc),
-        if gauss { get(&vl) } else { vec![] },
-    )
-}
-
-fn plain_grads(b: &Built) -> (f32, Vec<f32>, Vec<f32>, Vec<f32>) {
-    let dev = &Device::Cpu;
-    let va = Var::from_slice(&b.pa, b.pa.len(), dev).unwrap();
-    let vc = Var::from_slice(&b.pc, b.pc.len(), dev).unwrap();
-    let vl = Var::from_slice(&b.log_std, b.log_std.len(), dev).unwrap();
-    let x = Tensor::from_slice(&b.x, (b.batch, b.actor.in_dim), dev).unwrap();
-    let head = net_forward_plain(&b.actor, &x, va.as_tensor()).unwrap();
-    let value = net_forward_plain(&b.critic, &x, vc.as_tensor()).unwrap();
-    let gauss = b.spec.kind == DistKind::Gaussian;
-    let loss = plain_loss(
-        &b.spec,
-        &b.data,
-        &head,
-        &value,
-        gauss.then(|| vl.as_tensor()),
-    );
     let g = loss.backward().unwrap();
     let get = |v: &Var| {
         g.get(v.as_tensor())
@@ -489,8 +463,8 @@ const TOL: f64 = 1e-5;
 fn fused_loss_and_networks_match_the_plain_composition() {
     for c in cases() {
         let b = build(&c, 64, 7);
-        let (lf, gaf, gcf, glf) = fused_grads(&b);
-        let (lp, gap, gcp, glp) = plain_grads(&b);
+        let (lf, gaf, gcf, glf) = grads(&b, true);
+        let (lp, gap, gcp, glp) = grads(&b, false);
         assert!(
             ((lf - lp) / lp.abs().max(1e-6)).abs() < TOL as f32,
             "{}: loss {lf} vs {lp}",
@@ -518,7 +492,7 @@ fn fused_loss_and_networks_match_the_plain_composition() {
 fn fused_gradients_match_finite_differences() {
     for c in cases() {
         let b = build(&c, 16, 11);
-        let (lf, gaf, gcf, glf) = fused_grads(&b);
+        let (lf, gaf, gcf, glf) = grads(&b, true);
         let (lr, gar, gcr, glr) = finite_differences(&b);
         assert!(
             (lf as f64 - lr).abs() / lr.abs().max(1e-6) < TOL,

@@ -13,17 +13,22 @@
 mod common;
 
 use flightschool::config::Config;
-use flightschool::eval::{run_random_episodes, EvalOptions};
+use flightschool::eval::{run_random_episodes, EpisodeResult, EvalOptions};
 
-/// Held-out landing rate of a uniformly random policy on the episodes `train` evaluates on.
-fn random_rate(config: &Config) -> f64 {
+/// A uniformly random policy's episodes on the held-out seeds `train` evaluates on.
+fn random_episodes(config: &Config) -> Vec<EpisodeResult> {
     let opts = EvalOptions {
         episodes: 1000,
         seed: config.train.seed.wrapping_add(1),
         stochastic: true,
         num_envs: 16,
     };
-    let results = run_random_episodes(config, &opts).unwrap();
+    run_random_episodes(config, &opts).unwrap()
+}
+
+/// Held-out landing rate of a uniformly random policy on the episodes `train` evaluates on.
+fn random_rate(config: &Config) -> f64 {
+    let results = random_episodes(config);
     results.iter().filter(|r| r.success).count() as f64 / results.len() as f64
 }
 
@@ -39,13 +44,7 @@ fn trained_and_random(file: &str, steps: u64) -> (f64, f64) {
 
 /// Mean held-out return of a uniformly random policy on the config's evaluation episodes.
 fn random_return(config: &Config) -> f64 {
-    let opts = EvalOptions {
-        episodes: 1000,
-        seed: config.train.seed.wrapping_add(1),
-        stochastic: true,
-        num_envs: 16,
-    };
-    let results = run_random_episodes(config, &opts).unwrap();
+    let results = random_episodes(config);
     results.iter().map(|r| r.ret as f64).sum::<f64>() / results.len() as f64
 }
 
