@@ -445,3 +445,34 @@ fn rollout_prints_the_trajectory_and_refuses_bad_actions() {
         &["missing.json", "cannot read"],
     );
 }
+
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_ends_the_command_quietly() {
+    use std::io::Read;
+    use std::os::unix::process::ExitStatusExt;
+    // A long trajectory printed into a pipe whose reader stops after a few bytes, as `| head`
+    // does: the command must end without a panic or a backtrace.
+    let dir = scratch("pipe");
+    let actions = dir.join("actions.json");
+    let steps = vec!["[0, 0, 0]"; 5000].join(", ");
+    std::fs::write(&actions, format!("[{steps}]")).unwrap();
+    let mut child = bin()
+        .args(["rollout", "--env", "landing2d", "--actions"])
+        .arg(&actions)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = [0u8; 64];
+    child.stdout.take().unwrap().read_exact(&mut first).unwrap();
+    // The read end is dropped here.
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(
+        out.status.success() || out.status.signal() == Some(libc::SIGPIPE),
+        "{:?}: {stderr}",
+        out.status
+    );
+}
