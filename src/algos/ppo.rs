@@ -2,7 +2,7 @@
 
 use super::on_policy::{Collect, OnPolicy};
 use super::optim::{data_parallel_grads, Optim};
-use super::rollout::{gather_rows, Rollout};
+use super::rollout::{gather_rows, pick_rows, Rollout};
 use super::{explained_variance, Algorithm, Profile, Update, UpdateStats};
 use crate::config::{Config, PpoConfig};
 use crate::policy::{ActorCritic, LossData, LossSpec, Surrogate, ValueTerm};
@@ -68,14 +68,9 @@ fn slice_grads(
 ) -> Result<(GradStore, SliceStats)> {
     let t0 = Instant::now();
     let obs = gather_rows(&r.obs, policy.obs_dim, idx)?;
-    let pick = |v: &[f32]| idx.iter().map(|&i| v[i]).collect::<Vec<f32>>();
-    let width = policy.action_width();
-    let mut actions = Vec::with_capacity(idx.len() * width);
-    for &i in idx {
-        actions.extend_from_slice(&r.actions[i * width..(i + 1) * width]);
-    }
+    let pick = |v: &[f32]| pick_rows(v, 1, idx);
     let data = LossData {
-        actions,
+        actions: pick_rows(&r.actions, policy.action_width(), idx),
         advantages: adv.to_vec(),
         old_logp: pick(&r.logp),
         returns: pick(&r.returns),

@@ -8,13 +8,18 @@ use candle_core::{Device, Result, Tensor};
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
 
-/// Rows `idx` of a row-major `[_, width]` buffer, as a `[idx.len(), width]` tensor.
-pub fn gather_rows(src: &[f32], width: usize, idx: &[usize]) -> Result<Tensor> {
+/// Rows `idx` of a row-major `[_, width]` buffer, concatenated.
+pub fn pick_rows(src: &[f32], width: usize, idx: &[usize]) -> Vec<f32> {
     let mut out = Vec::with_capacity(idx.len() * width);
     for &i in idx {
         out.extend_from_slice(&src[i * width..(i + 1) * width]);
     }
-    Tensor::from_vec(out, (idx.len(), width), &Device::Cpu)
+    out
+}
+
+/// Rows `idx` of a row-major `[_, width]` buffer, as a `[idx.len(), width]` tensor.
+pub fn gather_rows(src: &[f32], width: usize, idx: &[usize]) -> Result<Tensor> {
+    Tensor::from_vec(pick_rows(src, width, idx), (idx.len(), width), &Device::Cpu)
 }
 
 /// One batch of experience, laid out `[step][world]`, with advantages computed once.

@@ -2,6 +2,7 @@
 //! observation normaliser. Owns its variables, named like a PyTorch state dict.
 
 use super::distributions::{log_prob_entropy, sample_row, DistKind, LOG_STD_RANGE};
+use super::fused::kernels::with_f32;
 use super::fused::{policy_loss, LossData, LossSpec, LossStats};
 use super::init::{orthogonal, uniform};
 use super::loss::plain_policy_loss;
@@ -252,7 +253,7 @@ impl ActorCritic {
         let log_std = self.log_std.as_ref().map(Var::as_tensor);
         if self.fused {
             let (loss, stats) = policy_loss(spec, Arc::new(data), &head, Some(&value), log_std)?;
-            let stats = stats.lock().expect("loss stats poisoned").clone();
+            let stats = std::mem::take(&mut *stats.lock().expect("loss stats poisoned"));
             Ok((loss, stats))
         } else {
             plain_policy_loss(&spec, &data, &head, &value.squeeze(1)?, log_std)
@@ -264,10 +265,6 @@ impl ActorCritic {
     pub fn act(&self, obs: &[f32], deterministic: bool, rng: &mut impl Rng) -> Result<ActOut> {
         let batch = obs.len() / self.obs_dim;
         let (head, values) = self.forward_rows(obs)?;
-        let log_std: Vec<f32> = match &self.log_std {
-            Some(t) => t.as_tensor().to_vec1()?,
-            None => Vec::new(),
-        };
         let width = self.action_width();
         let head_size = head.len() / batch;
         let mut out = ActOut {
@@ -275,15 +272,16 @@ impl ActorCritic {
             logp: Vec::with_capacity(batch),
             values,
         };
-        for (row, action) in head.chunks(head_size).zip(out.actions.chunks_mut(width)) {
-            out.logp.push(sample_row(
-                self.kind,
-                row,
-                &log_std,
-                deterministic,
-                rng,
-                action,
-            ));
+        let mut sample = |log_std: &[f32]| {
+            for (row, action) in head.chunks(head_size).zip(out.actions.chunks_mut(width)) {
+                let logp = sample_row(self.kind, row, log_std, deterministic, rng, action);
+                out.logp.push(logp);
+            }
+        };
+        match &self.log_std {
+            // Read in place: no copy of the parameter per step.
+            Some(t) => with_f32(t.as_tensor(), "act", sample)?,
+            None => sample(&[]),
         }
         Ok(out)
     }
@@ -376,11 +374,6 @@ impl ActorCritic {
         vars.extend(self.log_std.iter().cloned());
         vars.extend(self.trunk.as_ref().map(|t| t.var().clone()));
         vars
-    }
-
-    /// Number of trainable parameters.
-    pub fn num_params(&self) -> usize {
-        self.vars().iter().map(|v| v.elem_count()).sum()
     }
 
     /// The gradient in `grads` of every named parameter tensor, shaped like it (missing ones are

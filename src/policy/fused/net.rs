@@ -58,8 +58,6 @@ pub struct NetLayout {
 #[derive(Debug, Default)]
 pub struct NetCache {
     batch: usize,
-    /// The input rows.
-    input: Vec<f32>,
     /// One buffer per linear layer: its output after the LayerNorm and activation that follow.
     blocks: Vec<Vec<f32>>,
     /// Per LayerNorm: the normalised rows x̂ and each row's 1/σ.
@@ -178,18 +176,19 @@ impl NetLayout {
         };
         if let Some(c) = cache {
             c.batch = batch;
-            c.input = x.to_vec();
             c.blocks = blocks;
             c.norms = norms;
         }
         out
     }
 
-    /// Back-propagates `grad_out` (`batch × out_dim`) through the cached forward pass: returns
-    /// ∂L/∂θ (the flat vector's length) and, when `want_dx`, ∂L/∂x.
+    /// Back-propagates `grad_out` (`batch × out_dim`) through the forward pass that cached
+    /// `cache` on input rows `x`: returns ∂L/∂θ (the flat vector's length) and, when `want_dx`,
+    /// ∂L/∂x.
     pub fn backward(
         &self,
         params: &[f32],
+        x: &[f32],
         cache: &NetCache,
         grad_out: &[f32],
         want_dx: bool,
@@ -248,7 +247,7 @@ impl NetLayout {
                 NetStep::Linear { w, b, inp, out } => {
                     block -= 1;
                     let input: &[f32] = if block == 0 {
-                        &cache.input
+                        x
                     } else {
                         &cache.blocks[block - 1]
                     };
@@ -356,9 +355,11 @@ impl CustomOp2 for NetOp {
         let want_dx = x.track_op();
         let (dp, dx) = with_f32(params, NET_OP, |p| {
             with_f32(grad_res, NET_OP, |g| {
-                self.layout.backward(p, &cache, g, want_dx)
+                with_f32(x, NET_OP, |x| {
+                    self.layout.backward(p, x, &cache, g, want_dx)
+                })
             })
-        })??;
+        })???;
         let dp = Tensor::from_vec(dp, params.shape(), params.device())?;
         let dx = match dx {
             Some(v) => Some(Tensor::from_vec(v, x.shape(), x.device())?),
