@@ -3,6 +3,7 @@
 use crate::checkpoint::{load_policy, peek_format, read, POLICY_FORMAT, TABLE_FORMAT};
 use crate::config::Config;
 use crate::eval::{evaluate, EvalOptions};
+use crate::train::state::STATE_FILE;
 use crate::train::{train, TrainOptions};
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -196,9 +197,16 @@ pub struct TrainArgs {
     /// Override a config value: section.key=value (repeatable).
     #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
     pub set: Vec<String>,
-    /// Continue from a checkpoint.
-    #[arg(long)]
+    /// Continue the run in RUN_DIR exactly where its saved training state (state.safetensors)
+    /// left it, with the run's own config.toml; a run killed before its first state starts
+    /// again from step 0. Takes no other config flags.
+    #[arg(long, value_name = "RUN_DIR",
+          conflicts_with_all = ["config", "env", "algo", "seed", "total_steps", "run_dir", "set", "init_from"])]
     pub resume: Option<PathBuf>,
+    /// Start a new run from a policy file's weights and observation normaliser (fine-tuning);
+    /// the optimiser, worlds and generators start fresh.
+    #[arg(long, value_name = "FILE")]
+    pub init_from: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -307,22 +315,60 @@ fn stop_on_ctrl_c(what: &'static str) -> Arc<AtomicBool> {
 }
 
 fn run_train(args: TrainArgs) -> Result<()> {
-    let config = Config::load(args.config.as_deref(), &args.overrides())?;
+    let (config, run_dir) = match &args.resume {
+        Some(dir) => {
+            if dir.is_file() {
+                anyhow::bail!(
+                    "{}: --resume takes a run directory; to start a new run from a policy \
+                     file, use --init-from FILE",
+                    dir.display()
+                );
+            }
+            let file = dir.join("config.toml");
+            if !file.is_file() {
+                anyhow::bail!(
+                    "{}: not a run directory (no config.toml in it)",
+                    dir.display()
+                );
+            }
+            (Config::load(Some(&file), &[])?, Some(dir.clone()))
+        }
+        None => (
+            Config::load(args.config.as_deref(), &args.overrides())?,
+            args.run_dir.clone(),
+        ),
+    };
     let stop = stop_on_ctrl_c("finishing the current update and saving…");
     let opts = TrainOptions {
-        run_dir: args.run_dir,
-        resume: args.resume,
+        run_dir,
+        init_from: args.init_from.clone(),
+        resume: args.resume.is_some(),
         progress: !args.quiet,
         stop: Some(stop),
         step_counter: None,
     };
-    println!(
-        "training {} with {} (seed {}) for {} env steps",
-        config.env.name.as_str(),
-        config.train.algo.as_str(),
-        config.train.seed,
-        config.train.total_steps
-    );
+    match args.resume.as_ref().map(|d| d.join(STATE_FILE)) {
+        Some(state) if state.exists() => println!(
+            "resuming {} with {} (seed {}) from {}",
+            config.env.name.as_str(),
+            config.train.algo.as_str(),
+            config.train.seed,
+            state.display()
+        ),
+        Some(_) => println!(
+            "no saved state yet: training {} with {} (seed {}) from step 0",
+            config.env.name.as_str(),
+            config.train.algo.as_str(),
+            config.train.seed
+        ),
+        None => println!(
+            "training {} with {} (seed {}) for {} env steps",
+            config.env.name.as_str(),
+            config.train.algo.as_str(),
+            config.train.seed,
+            config.train.total_steps
+        ),
+    }
     let report = train(&config, &opts)?;
     let dir = report.run_dir.display();
     println!(

@@ -15,6 +15,7 @@ pub mod metrics;
 pub mod policy;
 pub mod progress;
 pub mod run_dir;
+pub mod snapshot;
 pub mod spaces;
 pub mod sweep;
 pub mod tabular;

@@ -2,7 +2,8 @@
 //! reader the sweep uses, and the rolling episode window. The algorithms fill [`UpdateStats`];
 //! everything that writes or reads the file goes through this module.
 
-use crate::worlds::{EpisodeRecord, MAX_REWARD_TERMS};
+use crate::snapshot::Snapshot;
+use crate::worlds::{EpisodeRecord, Outcome, MAX_REWARD_TERMS};
 use anyhow::{Context, Result};
 use std::collections::VecDeque;
 use std::io::Write;
@@ -160,6 +161,43 @@ impl CsvLog {
         Ok(CsvLog { file })
     }
 
+    /// Continues a log a killed or stopped run wrote: keeps its first `keep_bytes` bytes (the
+    /// header and the rows up to the run's saved state; rows written after it are dropped, the
+    /// resumed run writes them again) and appends after them. Fails when the file is shorter.
+    pub fn resume(path: &Path, keep_bytes: u64) -> Result<CsvLog> {
+        let file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(path)
+            .with_context(|| {
+                format!("{}: cannot open to continue the run's log", path.display())
+            })?;
+        let len = file.metadata()?.len();
+        if len < keep_bytes {
+            anyhow::bail!(
+                "{}: has {len} bytes, fewer than the {keep_bytes} the saved state counted \
+                 (rows were lost)",
+                path.display()
+            );
+        }
+        file.set_len(keep_bytes)?;
+        let mut file = std::io::BufWriter::new(file);
+        use std::io::Seek;
+        file.seek(std::io::SeekFrom::End(0))?;
+        Ok(CsvLog { file })
+    }
+
+    /// Bytes in the file so far (every written row is flushed).
+    pub fn bytes(&self) -> std::io::Result<u64> {
+        Ok(self.file.get_ref().metadata()?.len())
+    }
+
+    /// Flushes the file to disk (fsync), so a saved state never counts rows the disk lost.
+    pub fn sync(&mut self) -> std::io::Result<()> {
+        self.file.flush()?;
+        self.file.get_ref().sync_data()
+    }
+
     /// Writes one row and flushes, so a killed run keeps its curve.
     pub fn write(&mut self, row: &MetricsRow) -> std::io::Result<()> {
         writeln!(self.file, "{}", row.fields().join(","))?;
@@ -216,11 +254,117 @@ impl EpisodeWindow {
         }
     }
 
+    /// Saves the window's episodes and count under `prefix`.
+    pub fn save_state(&self, s: &mut Snapshot, prefix: &str) {
+        let e = &self.recent;
+        s.put(
+            &format!("{prefix}ret"),
+            &e.iter().map(|e| e.ret).collect::<Vec<_>>(),
+        );
+        s.put(
+            &format!("{prefix}length"),
+            &e.iter().map(|e| e.length).collect::<Vec<_>>(),
+        );
+        s.put(
+            &format!("{prefix}targets"),
+            &e.iter().map(|e| e.targets).collect::<Vec<_>>(),
+        );
+        let outcome = |o: Outcome| Outcome::ALL.iter().position(|&a| a == o).unwrap_or(0) as u8;
+        s.put(
+            &format!("{prefix}outcome"),
+            &e.iter().map(|e| outcome(e.outcome)).collect::<Vec<_>>(),
+        );
+        let flags = |e: &EpisodeRecord| e.success as u8 | ((e.terms.is_some() as u8) << 1);
+        s.put(
+            &format!("{prefix}flags"),
+            &e.iter().map(flags).collect::<Vec<_>>(),
+        );
+        let terms: Vec<f32> = e.iter().flat_map(|e| e.terms.unwrap_or_default()).collect();
+        s.put(&format!("{prefix}terms"), &terms);
+        s.put_scalar(&format!("{prefix}total"), self.total);
+    }
+
+    /// Restores what [`EpisodeWindow::save_state`] saved.
+    pub fn load_state(s: &Snapshot, prefix: &str) -> Result<EpisodeWindow> {
+        let ret = s.get::<f32>(&format!("{prefix}ret"))?;
+        let n = ret.len();
+        let length = s.get_len::<u32>(&format!("{prefix}length"), n)?;
+        let targets = s.get_len::<u32>(&format!("{prefix}targets"), n)?;
+        let outcome = s.get_len::<u8>(&format!("{prefix}outcome"), n)?;
+        let flags = s.get_len::<u8>(&format!("{prefix}flags"), n)?;
+        let terms = s.get_len::<f32>(&format!("{prefix}terms"), n * MAX_REWARD_TERMS)?;
+        let recent = (0..n)
+            .map(|i| EpisodeRecord {
+                ret: ret[i],
+                length: length[i],
+                outcome: Outcome::ALL[(outcome[i] as usize).min(Outcome::ALL.len() - 1)],
+                success: flags[i] & 1 != 0,
+                targets: targets[i],
+                terms: (flags[i] & 2 != 0).then(|| {
+                    terms[i * MAX_REWARD_TERMS..(i + 1) * MAX_REWARD_TERMS]
+                        .try_into()
+                        .expect("MAX_REWARD_TERMS values")
+                }),
+            })
+            .collect();
+        Ok(EpisodeWindow {
+            recent,
+            total: s.get_scalar(&format!("{prefix}total"))?,
+        })
+    }
+
     /// Mean targets reached per episode over the window; 0 when empty.
     pub fn mean_targets(&self) -> f32 {
         let n = self.recent.len().max(1) as f32;
         self.recent.iter().map(|e| e.targets as f32).sum::<f32>() / n
     }
+}
+
+/// Reads a run's `metrics.csv` back with every column the learning curves draw: the statistics,
+/// timings, held-out success and the reward terms of `names` (a resumed run plots its whole
+/// history from it).
+pub fn read_metrics_with_terms(
+    path: &Path,
+    names: &'static [&'static str],
+) -> Result<Vec<MetricsRow>> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name);
+    let term_cols: Vec<Option<usize>> = term_columns(names).iter().map(|c| col(c)).collect();
+    let mut rows = read_metrics(path)?;
+    for (row, line) in rows.iter_mut().zip(lines) {
+        let f: Vec<&str> = line.split(',').collect();
+        let get = |name: &str| {
+            col(name)
+                .and_then(|i| f.get(i))
+                .and_then(|v| v.parse::<f32>().ok())
+        };
+        let st = &mut row.stats;
+        st.value_loss = get("value_loss").unwrap_or(0.0);
+        st.approx_kl = get("approx_kl").unwrap_or(0.0);
+        st.clip_fraction = get("clip_fraction").unwrap_or(0.0);
+        st.explained_variance = get("explained_variance").unwrap_or(0.0);
+        st.learning_rate = get("learning_rate").unwrap_or(0.0);
+        st.grad_norm = get("grad_norm").unwrap_or(0.0);
+        row.steps_per_second = get("steps_per_second").unwrap_or(0.0);
+        row.wall_s = get("wall_s").unwrap_or(0.0);
+        row.eval_success_rate = get("eval_success_rate");
+        let mut means = [0.0; MAX_REWARD_TERMS];
+        let mut any = false;
+        for (m, c) in means.iter_mut().zip(&term_cols) {
+            if let Some(v) = c.and_then(|i| f.get(i)).and_then(|v| v.parse::<f32>().ok()) {
+                *m = v;
+                any = true;
+            }
+        }
+        row.terms = TermMeans {
+            names,
+            means: any.then_some(means),
+        };
+    }
+    Ok(rows)
 }
 
 /// Reads a run's `metrics.csv` back (the columns the sweep plots).

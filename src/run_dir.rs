@@ -14,8 +14,12 @@ use std::sync::Arc;
 pub struct TrainOptions {
     /// Run directory; default `<train.run_root>/<env>-<algo>-s<seed>`.
     pub run_dir: Option<PathBuf>,
-    /// Continue from this checkpoint's weights, normaliser and step count.
-    pub resume: Option<PathBuf>,
+    /// Start from this policy file's weights, normaliser and step count (fine-tuning; the
+    /// optimiser, worlds and generators start fresh).
+    pub init_from: Option<PathBuf>,
+    /// Continue the run in the run directory exactly from its saved training state
+    /// (`state.safetensors`); a run directory without one starts from step 0.
+    pub resume: bool,
     /// Show a progress bar.
     pub progress: bool,
     /// Set from outside (Ctrl-C) to stop after the current update; the run still saves.

@@ -331,17 +331,33 @@ pub struct SweepOptions {
 pub enum RunStart {
     /// From scratch, in an empty run directory.
     Fresh,
+    /// From the training state a stopped run saved (killed, preempted, requeued, Ctrl-C):
+    /// it continues exactly (see [`crate::train::state`]).
+    Resume {
+        /// Env steps the state had trained.
+        env_steps: u64,
+    },
 }
 
-/// Prepares the directory of a run that is about to train. A directory without `result.json`
-/// belongs to a run that was stopped (killed, preempted, requeued): it has no training state
-/// that could continue the run exactly, so it is cleared and the run starts afresh with the
-/// same seed. Once runs save a resumable state, this is where such a run would pick it up.
-fn prepare_start(dir: &Path) -> Result<RunStart> {
-    if dir.exists() && !dir.join("result.json").exists() {
-        std::fs::remove_dir_all(dir)
-            .with_context(|| format!("{}: cannot clear an unfinished run", dir.display()))?;
+/// Prepares the directory of a run that is about to train. With `resume`, a directory without
+/// `result.json` belongs to a run that was stopped: with a training state it continues from
+/// it; without one (killed before its first save) it is cleared and the run starts afresh with
+/// the same seed, which is the same run. Without `resume` an existing directory is cleared.
+fn prepare_start(dir: &Path, resume: bool) -> Result<RunStart> {
+    if !dir.exists() {
+        return Ok(RunStart::Fresh);
     }
+    let state = dir.join(crate::train::state::STATE_FILE);
+    if resume && state.exists() && !dir.join("result.json").exists() {
+        let snap = crate::snapshot::Snapshot::read(&state)?;
+        return Ok(RunStart::Resume {
+            env_steps: snap
+                .meta_parsed("env_steps")
+                .with_context(|| state.display().to_string())?,
+        });
+    }
+    std::fs::remove_dir_all(dir)
+        .with_context(|| format!("{}: cannot clear an unfinished run", dir.display()))?;
     Ok(RunStart::Fresh)
 }
 
@@ -394,7 +410,7 @@ pub fn run(sweep: &Sweep, opts: &SweepOptions) -> Result<Summary> {
                 }
                 let k = next.fetch_add(1, Ordering::SeqCst);
                 let Some(spec) = todo.get(k) else { break };
-                match run_one(spec, &out, counter.clone(), opts.stop.clone()) {
+                match run_one(spec, &out, counter.clone(), opts.stop.clone(), opts.resume, &say) {
                     Ok(r) => {
                         let d = done.fetch_add(1, Ordering::SeqCst) + 1;
                         finished.lock().expect("not poisoned").push(r.clone());
@@ -441,14 +457,21 @@ fn run_one(
     out: &Path,
     counter: Arc<AtomicU64>,
     stop: Option<Arc<AtomicBool>>,
+    resume: bool,
+    say: &(dyn Fn(String) + Sync),
 ) -> Result<RunResult> {
     let dir = out.join("runs").join(&spec.id);
-    let RunStart::Fresh = prepare_start(&dir)?;
+    let start = prepare_start(&dir, resume)?;
+    if let RunStart::Resume { env_steps } = start {
+        say(format!("resuming {} from env step {env_steps}", spec.id));
+        counter.fetch_add(env_steps, Ordering::Relaxed);
+    }
     let report = train(
         &spec.config,
         &TrainOptions {
             run_dir: Some(dir.clone()),
-            resume: None,
+            init_from: None,
+            resume: matches!(start, RunStart::Resume { .. }),
             progress: false,
             stop,
             step_counter: Some(counter),

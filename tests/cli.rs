@@ -172,12 +172,12 @@ fn checkpoint_metadata_follows_the_spec() {
 }
 
 #[test]
-fn resume_continues_from_the_checkpoint() {
+fn init_from_continues_from_the_checkpoint() {
     let dir = scratch("resume");
     let out = bin()
         .args(["train", "--quiet", "--total-steps", "6144", "--run-dir"])
         .arg(&dir)
-        .args(["--set", "train.eval_episodes=4", "--resume"])
+        .args(["--set", "train.eval_episodes=4", "--init-from"])
         .arg(run_dir().join("final.safetensors"))
         .output()
         .unwrap();

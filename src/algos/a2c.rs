@@ -6,6 +6,7 @@ use super::rollout::gather_rows;
 use super::{explained_variance, Algorithm, Profile, Update, UpdateStats};
 use crate::config::{A2cConfig, Config};
 use crate::policy::{ActorCritic, LossData, LossSpec, Surrogate, ValueTerm};
+use crate::snapshot::Snapshot;
 use crate::worlds::VecEnv;
 use candle_core::Result;
 use rand_chacha::ChaCha8Rng;
@@ -107,5 +108,13 @@ impl Algorithm for A2c {
 
     fn profile(&self) -> Profile {
         self.state.profile()
+    }
+
+    fn save_state(&self, s: &mut Snapshot) -> anyhow::Result<()> {
+        self.state.save_state(s)
+    }
+
+    fn load_state(&mut self, s: &Snapshot) -> anyhow::Result<()> {
+        self.state.load_state(s)
     }
 }

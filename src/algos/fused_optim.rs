@@ -4,6 +4,7 @@
 //! float rounding (`x·x` and `sqrt` where they call `powf`); the tests step both side by side.
 
 use crate::policy::fused::kernels::with_f32;
+use crate::snapshot::Snapshot;
 use candle_core::backprop::GradStore;
 use candle_core::{Result, Tensor, Var};
 
@@ -136,6 +137,53 @@ impl FusedOptimizer {
         }
         if let Rule::Adam { t, .. } = &mut self.rule {
             *t += 1.0;
+        }
+        Ok(())
+    }
+}
+
+impl FusedOptimizer {
+    /// Saves the running statistics (moments, step count) under `prefix`.
+    pub fn save_state(&self, s: &mut Snapshot, prefix: &str) {
+        match &self.rule {
+            Rule::Adam { m, v, t, .. } => {
+                s.set_meta(&format!("{prefix}rule"), "adam");
+                for (i, (m, v)) in m.iter().zip(v).enumerate() {
+                    s.put(&format!("{prefix}m{i}"), m);
+                    s.put(&format!("{prefix}v{i}"), v);
+                }
+                s.put_scalar(&format!("{prefix}t"), *t);
+            }
+            Rule::RmsProp { v, .. } => {
+                s.set_meta(&format!("{prefix}rule"), "rmsprop");
+                for (i, v) in v.iter().enumerate() {
+                    s.put(&format!("{prefix}v{i}"), v);
+                }
+            }
+        }
+    }
+
+    /// Restores what [`FusedOptimizer::save_state`] saved from an optimiser of the same rule
+    /// over variables of the same sizes.
+    pub fn load_state(&mut self, s: &Snapshot, prefix: &str) -> anyhow::Result<()> {
+        let sizes: Vec<usize> = self.vars.iter().map(|v| v.elem_count()).collect();
+        let rule = s.meta(&format!("{prefix}rule"))?;
+        match &mut self.rule {
+            Rule::Adam { m, v, t, .. } if rule == "adam" => {
+                for (i, &n) in sizes.iter().enumerate() {
+                    m[i] = s.get_len(&format!("{prefix}m{i}"), n)?;
+                    v[i] = s.get_len(&format!("{prefix}v{i}"), n)?;
+                }
+                *t = s.get_scalar(&format!("{prefix}t"))?;
+            }
+            Rule::RmsProp { v, .. } if rule == "rmsprop" => {
+                for (i, &n) in sizes.iter().enumerate() {
+                    v[i] = s.get_len(&format!("{prefix}v{i}"), n)?;
+                }
+            }
+            _ => anyhow::bail!(
+                "metadata `{prefix}rule` is `{rule}`, another optimiser than this run's"
+            ),
         }
         Ok(())
     }

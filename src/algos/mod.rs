@@ -14,6 +14,7 @@ pub use crate::metrics::UpdateStats;
 
 use crate::config::{AlgoName, Config};
 use crate::policy::ActorCritic;
+use crate::snapshot::Snapshot;
 use crate::worlds::{EpisodeRecord, VecEnv};
 use candle_core::Result;
 use rand_chacha::ChaCha8Rng;
@@ -77,6 +78,13 @@ pub trait Algorithm {
     fn profile(&self) -> Profile {
         Profile::default()
     }
+
+    /// Saves what the learner carries from one update to the next (optimiser moments, reward
+    /// normaliser) into `s`, for an exact resume.
+    fn save_state(&self, s: &mut Snapshot) -> anyhow::Result<()>;
+
+    /// Restores what [`Algorithm::save_state`] saved.
+    fn load_state(&mut self, s: &Snapshot) -> anyhow::Result<()>;
 }
 
 /// Builds an algorithm from the run's config, with its optimiser over the policy's variables.

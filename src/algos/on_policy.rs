@@ -5,6 +5,7 @@ use super::optim::Optim;
 use super::rollout::{RewardNorm, Rollout};
 use super::Profile;
 use crate::policy::ActorCritic;
+use crate::snapshot::Snapshot;
 use crate::worlds::{EpisodeRecord, VecEnv};
 use candle_core::Result;
 use rand_chacha::ChaCha8Rng;
@@ -66,6 +67,25 @@ impl OnPolicy {
             .rollout
             .collect(env, policy, rng, c.n_steps, c.gamma, c.gae_lambda)?;
         Ok((lr, episodes))
+    }
+
+    /// Saves the optimiser's statistics and the reward normaliser (the rollout buffer is refilled
+    /// by every update, so it is not state).
+    pub fn save_state(&self, s: &mut Snapshot) -> anyhow::Result<()> {
+        self.optim.save_state(s, "optim.")?;
+        if let Some(n) = &self.rollout.reward_norm {
+            n.save_state(s, "reward_norm.");
+        }
+        Ok(())
+    }
+
+    /// Restores what [`OnPolicy::save_state`] saved.
+    pub fn load_state(&mut self, s: &Snapshot) -> anyhow::Result<()> {
+        self.optim.load_state(s, "optim.")?;
+        if let Some(n) = &mut self.rollout.reward_norm {
+            n.load_state(s, "reward_norm.")?;
+        }
+        Ok(())
     }
 
     /// Where the time went: rollouts, optimiser, loss.

@@ -3,6 +3,7 @@
 
 use super::fused_optim::FusedOptimizer;
 use super::Profile;
+use crate::snapshot::Snapshot;
 use candle_core::backprop::GradStore;
 use candle_core::{Result, Tensor, Var};
 use candle_nn::Optimizer as _;
@@ -79,6 +80,30 @@ impl Optim {
             OptimKind::Adam(o) => o.set_learning_rate(lr),
             OptimKind::RmsProp(o) => o.set_learning_rate(lr),
             OptimKind::Fused(o) => o.set_lr(lr),
+        }
+    }
+
+    /// Saves the optimiser's running statistics under `prefix`. Only the fused optimisers expose
+    /// them (candle-optimisers keeps its moments private), so a run on the plain path
+    /// (`train.fused = false`) cannot save an exact training state.
+    pub fn save_state(&self, s: &mut Snapshot, prefix: &str) -> anyhow::Result<()> {
+        match &self.kind {
+            OptimKind::Fused(o) => {
+                o.save_state(s, prefix);
+                Ok(())
+            }
+            _ => anyhow::bail!(
+                "the plain path's optimiser (train.fused = false) cannot save its moments; \
+                 exact resume needs train.fused = true"
+            ),
+        }
+    }
+
+    /// Restores what [`Optim::save_state`] saved.
+    pub fn load_state(&mut self, s: &Snapshot, prefix: &str) -> anyhow::Result<()> {
+        match &mut self.kind {
+            OptimKind::Fused(o) => o.load_state(s, prefix),
+            _ => anyhow::bail!("exact resume needs train.fused = true"),
         }
     }
 

@@ -6,6 +6,7 @@ use super::rollout::{gather_rows, pick_rows, Rollout};
 use super::{explained_variance, Algorithm, Profile, Update, UpdateStats};
 use crate::config::{Config, PpoConfig};
 use crate::policy::{ActorCritic, LossData, LossSpec, Surrogate, ValueTerm};
+use crate::snapshot::Snapshot;
 use crate::worlds::VecEnv;
 use candle_core::backprop::GradStore;
 use candle_core::Result;
@@ -254,6 +255,14 @@ impl Algorithm for Ppo {
 
     fn profile(&self) -> Profile {
         self.state.profile()
+    }
+
+    fn save_state(&self, s: &mut Snapshot) -> anyhow::Result<()> {
+        self.state.save_state(s)
+    }
+
+    fn load_state(&mut self, s: &Snapshot) -> anyhow::Result<()> {
+        self.state.load_state(s)
     }
 }
 

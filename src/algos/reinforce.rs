@@ -9,6 +9,7 @@ use super::rollout::gather_rows;
 use super::{explained_variance, Algorithm, Update, UpdateStats};
 use crate::config::{Baseline, Config, ReinforceConfig};
 use crate::policy::{ActorCritic, LossData, LossSpec, Surrogate, ValueTerm};
+use crate::snapshot::Snapshot;
 use crate::worlds::{EpisodeRecord, VecEnv};
 use candle_core::Result;
 use rand::Rng;
@@ -166,5 +167,13 @@ impl Algorithm for Reinforce {
                 grad_norm: norm,
             },
         })
+    }
+
+    fn save_state(&self, s: &mut Snapshot) -> anyhow::Result<()> {
+        self.optim.save_state(s, "optim.")
+    }
+
+    fn load_state(&mut self, s: &Snapshot) -> anyhow::Result<()> {
+        self.optim.load_state(s, "optim.")
     }
 }

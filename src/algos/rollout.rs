@@ -3,6 +3,7 @@
 use super::gae::gae;
 use super::Profile;
 use crate::policy::ActorCritic;
+use crate::snapshot::Snapshot;
 use crate::worlds::{EpisodeRecord, VecEnv};
 use candle_core::{Device, Result, Tensor};
 use rand_chacha::ChaCha8Rng;
@@ -66,6 +67,23 @@ pub struct RewardNorm {
 }
 
 impl RewardNorm {
+    /// Saves the statistics and each world's running return under `prefix`.
+    pub fn save_state(&self, s: &mut Snapshot, prefix: &str) {
+        s.put(&format!("{prefix}returns"), &self.returns);
+        s.put(
+            &format!("{prefix}stats"),
+            &[self.mean, self.var, self.count],
+        );
+    }
+
+    /// Restores what [`RewardNorm::save_state`] saved, for as many worlds.
+    pub fn load_state(&mut self, s: &Snapshot, prefix: &str) -> anyhow::Result<()> {
+        self.returns = s.get_len(&format!("{prefix}returns"), self.returns.len())?;
+        let st = s.get_len::<f64>(&format!("{prefix}stats"), 3)?;
+        (self.mean, self.var, self.count) = (st[0], st[1], st[2]);
+        Ok(())
+    }
+
     /// A normaliser for `n` worlds.
     pub fn new(n: usize) -> RewardNorm {
         RewardNorm {

@@ -48,6 +48,10 @@ pub struct TrainSection {
     pub eval_every: u64,
     /// Episodes per periodic evaluation (held-out seeds).
     pub eval_episodes: usize,
+    /// Save the run's training state (`state.safetensors`, for `train --resume RUN_DIR`) every
+    /// this many env steps, at the end of the first update past each multiple; it is also saved
+    /// on Ctrl-C, SIGTERM and at the end (0 = only then).
+    pub checkpoint_every: u64,
     /// Parent folder of run directories.
     pub run_root: String,
     /// Threads that compute each PPO minibatch's gradient data-parallel (sweeps run each run on
@@ -67,6 +71,7 @@ impl Default for TrainSection {
             total_steps: 1_000_000,
             eval_every: 250_000,
             eval_episodes: 100,
+            checkpoint_every: 500_000,
             run_root: "checkpoints".to_string(),
             threads: 2,
             fused: true,

@@ -9,6 +9,7 @@ pub mod init;
 pub mod loss;
 pub mod mlp;
 pub mod obs_norm;
+mod state;
 
 pub use actor_critic::{ActOut, ActorCritic};
 pub use distributions::DistKind;

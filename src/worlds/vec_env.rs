@@ -9,6 +9,7 @@
 //! the same whether the worlds step on one thread or many.
 
 use super::{ActionSpace, Info, Outcome, Step, World, MAX_REWARD_TERMS};
+use crate::snapshot::Snapshot;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -71,6 +72,10 @@ pub struct VecEnv {
     finished: Vec<EpisodeRecord>,
     rng: ChaCha8Rng,
     pool: Option<Arc<rayon::ThreadPool>>,
+    /// Each world's episode in progress as its reset seed and the actions taken since: enough to
+    /// rebuild the world exactly (worlds are deterministic) when a run resumes.
+    episode_seeds: Vec<u64>,
+    episode_actions: Vec<Vec<f32>>,
 }
 
 impl VecEnv {
@@ -101,12 +106,23 @@ impl VecEnv {
             finished: Vec::new(),
             rng: ChaCha8Rng::seed_from_u64(seed),
             pool: None,
+            episode_seeds: vec![0; n],
+            episode_actions: vec![Vec::new(); n],
         };
         for i in 0..n {
             let s = env.rng.random::<u64>();
-            env.worlds[i].reset(s, &mut env.obs[i * obs_dim..(i + 1) * obs_dim]);
+            env.reset_episode(i, s);
         }
         env
+    }
+
+    /// Starts world `i`'s next episode from `seed` (writing its first observation), and starts
+    /// its episode log.
+    fn reset_episode(&mut self, i: usize, seed: u64) {
+        let d = self.obs_dim;
+        self.worlds[i].reset(seed, &mut self.obs[i * d..(i + 1) * d]);
+        self.episode_seeds[i] = seed;
+        self.episode_actions[i].clear();
     }
 
     /// Steps the worlds on `pool` (in parallel) instead of the calling thread.
@@ -169,6 +185,7 @@ impl VecEnv {
                 .for_each(work),
         }
         for i in 0..self.worlds.len() {
+            self.episode_actions[i].extend_from_slice(&actions[i * w..(i + 1) * w]);
             let step = self.steps[i];
             self.returns[i] += step.reward;
             self.lengths[i] += 1;
@@ -184,7 +201,7 @@ impl VecEnv {
                 self.returns[i] = 0.0;
                 self.lengths[i] = 0;
                 let s = self.rng.random::<u64>();
-                self.worlds[i].reset(s, &mut self.obs[row]);
+                self.reset_episode(i, s);
             }
         }
     }
@@ -196,10 +213,78 @@ impl VecEnv {
 
     /// Resets world `i` from `seed` (used by evaluation to pick episodes exactly).
     pub fn reset_world(&mut self, i: usize, seed: u64) {
-        let d = self.obs_dim;
         self.returns[i] = 0.0;
         self.lengths[i] = 0;
         self.term_sums[i] = [0.0; MAX_REWARD_TERMS];
-        self.worlds[i].reset(seed, &mut self.obs[i * d..(i + 1) * d]);
+        self.reset_episode(i, seed);
+    }
+
+    /// Saves under `prefix` what [`VecEnv::restore`] needs to continue exactly: the episode-seed
+    /// generator, each world's episode in progress (its reset seed and the actions since), the
+    /// episodes' running sums, and the current observations (to check the replay against).
+    pub fn save_state(&self, s: &mut Snapshot, prefix: &str) {
+        s.put_rng(&format!("{prefix}rng"), &self.rng);
+        s.put(&format!("{prefix}episode_seeds"), &self.episode_seeds);
+        let lengths: Vec<u64> = self
+            .episode_actions
+            .iter()
+            .map(|a| a.len() as u64)
+            .collect();
+        s.put(&format!("{prefix}episode_action_counts"), &lengths);
+        let all: Vec<f32> = self.episode_actions.concat();
+        s.put(&format!("{prefix}episode_actions"), &all);
+        s.put(&format!("{prefix}returns"), &self.returns);
+        s.put(&format!("{prefix}lengths"), &self.lengths);
+        let sums: Vec<f32> = self.term_sums.iter().flatten().copied().collect();
+        s.put(&format!("{prefix}term_sums"), &sums);
+        s.put(&format!("{prefix}obs"), &self.obs);
+    }
+
+    /// Continues from a [`VecEnv::save_state`] of a vector of the same worlds: restores the
+    /// generator and the running sums, and rebuilds each world's episode in progress by resetting
+    /// it with its seed and replaying its actions. Returns whether the replayed observations
+    /// equal the saved ones bit for bit (they do on the same build; another build or CPU may
+    /// round the physics differently).
+    pub fn restore_state(&mut self, s: &Snapshot, prefix: &str) -> anyhow::Result<bool> {
+        let n = self.worlds.len();
+        let (d, w) = (self.obs_dim, self.action_space.width());
+        let key = |k: &str| format!("{prefix}{k}");
+        let seeds = s.get_len::<u64>(&key("episode_seeds"), n)?;
+        let counts = s.get_len::<u64>(&key("episode_action_counts"), n)?;
+        let total: u64 = counts.iter().sum();
+        let actions = s.get_len::<f32>(&key("episode_actions"), total as usize)?;
+        let saved_obs = s.get_len::<f32>(&key("obs"), n * d)?;
+        let returns = s.get_len::<f32>(&key("returns"), n)?;
+        let lengths = s.get_len::<u32>(&key("lengths"), n)?;
+        let sums = s.get_len::<f32>(&key("term_sums"), n * MAX_REWARD_TERMS)?;
+        if counts.iter().any(|&c| !(c as usize).is_multiple_of(w)) {
+            anyhow::bail!(
+                "tensor `{}` is not a whole number of actions",
+                key("episode_actions")
+            );
+        }
+        let mut start = 0usize;
+        for i in 0..n {
+            self.reset_episode(i, seeds[i]);
+            let end = start + counts[i] as usize;
+            for action in actions[start..end].chunks(w) {
+                let step = self.worlds[i].step(action, &mut self.obs[i * d..(i + 1) * d]);
+                self.steps[i] = step;
+            }
+            self.episode_actions[i].extend_from_slice(&actions[start..end]);
+            start = end;
+            self.returns[i] = returns[i];
+            self.lengths[i] = lengths[i];
+            self.term_sums[i]
+                .copy_from_slice(&sums[i * MAX_REWARD_TERMS..(i + 1) * MAX_REWARD_TERMS]);
+        }
+        self.rng = s.get_rng(&key("rng"))?;
+        self.finished.clear();
+        let exact = self
+            .obs
+            .iter()
+            .zip(&saved_obs)
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        Ok(exact)
     }
 }
