@@ -17,8 +17,9 @@
 //!
 //! Runs are expanded in a fixed order (configs, then grid axes in key order, then seeds), so
 //! Each run trains on one thread (`train.threads = 1`) unless the file sets it. `--shard i/n` (runs whose index ≡ i mod n) is deterministic and every run is in exactly one
-//! shard. Each finished run writes `runs/<id>/result.json` atomically; `--resume` skips those, so
-//! a killed sweep loses at most the runs in flight. `--summarise DIR...` merges shards.
+//! shard. Each finished run writes `runs/<id>/result.json` atomically; `--resume` skips those and
+//! continues the runs that were in flight from their saved training state, so a killed sweep
+//! loses at most the steps since each run's latest state. `--summarise DIR...` merges shards.
 //! [`slurm`] maps a Slurm job-array task to its shard and writes the sbatch script.
 
 pub mod slurm;

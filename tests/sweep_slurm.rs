@@ -257,7 +257,8 @@ fn an_array_task_takes_its_shard_from_slurm_and_a_requeued_one_skips_finished_ru
         "an array task leaves the summary to the merge job"
     );
 
-    // Requeued: run 1 finished before the kill, run 3 was cut short (a directory, no result).
+    // Requeued: run 1 finished before the kill, run 3 was cut short (a directory with its
+    // training state, no result): it continues from its state.
     let kept = std::fs::read(out.join("runs").join(IDS[1]).join("result.json")).unwrap();
     let cut = out.join("runs").join(IDS[3]);
     std::fs::remove_file(cut.join("result.json")).unwrap();
@@ -278,7 +279,11 @@ fn an_array_task_takes_its_shard_from_slurm_and_a_requeued_one_skips_finished_ru
         kept,
         "the finished run was not run again"
     );
-    assert!(cut.join("result.json").exists() && !cut.join("stale.txt").exists());
+    assert!(cut.join("result.json").exists());
+    assert!(
+        stdout.contains(&format!("resuming {} from env step", IDS[3])),
+        "{stdout}"
+    );
 
     // An explicit --shard wins over the array task; the merge covers both halves.
     let mut explicit = args.to_vec();

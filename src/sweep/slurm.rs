@@ -316,7 +316,8 @@ fi
 
 # Inside an array task: flightschool reads SLURM_ARRAY_TASK_ID, SLURM_ARRAY_TASK_COUNT and
 # SLURM_ARRAY_TASK_MIN, takes its shard and says so in its first line. --resume skips runs that
-# already finished, so a requeued task continues where it was stopped.
+# already finished and continues stopped ones from their saved state, so a requeued task
+# continues where it was stopped.
 export RAYON_NUM_THREADS="${{SLURM_CPUS_PER_TASK:-1}}"
 exec "$BIN" sweep "$SWEEP" --out "$RUN_DIR" --resume --quiet --jobs "${{SLURM_CPUS_PER_TASK:-1}}"
 "#,
