@@ -343,7 +343,11 @@ fn a_state_of_another_run_or_version_is_refused() {
     let out = resume_cmd(&other).output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
-    assert!(stderr.contains("belongs to another run"), "{stderr}");
+    assert!(
+        stderr.contains("belongs to another run")
+            && stderr.contains("train.seed is 1 there, 2 here"),
+        "{stderr}"
+    );
     // Another version.
     let older = scratch("other-version");
     std::fs::create_dir_all(&older).unwrap();

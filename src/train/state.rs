@@ -136,13 +136,51 @@ pub fn read(path: &Path, config: &Config) -> Result<Snapshot> {
         );
     }
     let saved = s.meta("config").map_err(|e| here(e.to_string()))?;
-    if saved != config.to_toml() {
+    let ours = config.to_toml();
+    if saved != ours {
         bail!(
-            "{}: belongs to another run (its config differs from this run's config.toml)",
-            path.display()
+            "{}: belongs to another run (its config differs from this run's config.toml{})",
+            path.display(),
+            first_difference(saved, &ours)
+                .map(|(key, a, b)| format!(": {key} is {a} there, {b} here"))
+                .unwrap_or_default()
         );
     }
     Ok(s)
+}
+
+/// The first dotted key whose value differs between two TOML documents, with both values
+/// (`None` where they agree or do not parse).
+fn first_difference(a: &str, b: &str) -> Option<(String, String, String)> {
+    fn walk(prefix: &str, a: &toml::Value, b: &toml::Value) -> Option<(String, String, String)> {
+        match (a, b) {
+            (toml::Value::Table(ta), toml::Value::Table(tb)) => {
+                let keys: std::collections::BTreeSet<&String> =
+                    ta.keys().chain(tb.keys()).collect();
+                keys.into_iter().find_map(|k| {
+                    let key = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    match (ta.get(k), tb.get(k)) {
+                        (Some(x), Some(y)) => walk(&key, x, y),
+                        (x, y) => Some((key, show(x), show(y))),
+                    }
+                })
+            }
+            _ if a != b => Some((prefix.to_string(), a.to_string(), b.to_string())),
+            _ => None,
+        }
+    }
+    fn show(v: Option<&toml::Value>) -> String {
+        v.map_or("absent".to_string(), |v| v.to_string())
+    }
+    let (a, b) = (
+        a.parse::<toml::Table>().ok()?,
+        b.parse::<toml::Table>().ok()?,
+    );
+    walk("", &toml::Value::Table(a), &toml::Value::Table(b))
 }
 
 /// Restores a state read by [`read`] into freshly built parts; returns the loop's counters
