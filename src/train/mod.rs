@@ -1,5 +1,7 @@
 //! The `train` command's body: config → world, policy, algorithm → update loop with logging,
-//! periodic held-out evaluation, checkpoints, and the learning-curve plot.
+//! periodic held-out evaluation, checkpoints, the training state that `--resume` continues
+//! from exactly (see [`state`] for the contract), a guard that stops a diverging run, and the
+//! learning-curve plot.
 
 use crate::algos::make_algorithm;
 use crate::checkpoint::{load_policy, save_policy};
@@ -37,12 +39,7 @@ pub fn build(config: &Config) -> Result<(ActorCritic, VecEnv, ChaCha8Rng)> {
 /// [`train_network`]).
 pub fn train(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
     if config.train.algo.is_tabular() {
-        if opts.resume
-            && opts
-                .run_dir
-                .as_ref()
-                .is_some_and(|d| d.join("q_table.safetensors").exists())
-        {
+        if opts.resume {
             bail!("--resume: the tabular `mc` trainer saves no training state; train it again (it takes seconds)");
         }
         crate::tabular::train_mc(config, opts)
