@@ -56,6 +56,38 @@ pub enum CheckpointError {
         /// The world asked for.
         expected: String,
     },
+    /// A metadata value that does not parse, or disagrees with the file's tensors or with the
+    /// config embedded in the file.
+    #[error("{path}: metadata `{key}` is {found}, expected {expected}")]
+    Metadata {
+        /// The file.
+        path: PathBuf,
+        /// The metadata key.
+        key: String,
+        /// What the file holds.
+        found: String,
+        /// What it should hold, and why.
+        expected: String,
+    },
+    /// A tensor holds NaN or infinite values (a diverged run, or a corrupted file).
+    #[error(
+        "{path}: tensor `{name}` holds {bad} non-finite values of {total} ({nan} NaN, {inf} \
+         infinite): refusing a diverged or corrupted checkpoint"
+    )]
+    NonFinite {
+        /// The file.
+        path: PathBuf,
+        /// The tensor.
+        name: String,
+        /// How many values are NaN or infinite.
+        bad: usize,
+        /// How many are NaN.
+        nan: usize,
+        /// How many are ±inf.
+        inf: usize,
+        /// How many values the tensor has.
+        total: usize,
+    },
     /// A tensor is missing, has the wrong dtype or the wrong shape for the architecture.
     #[error("{path}: tensor `{name}`: {detail}")]
     Tensor {
@@ -164,8 +196,21 @@ pub fn peek_format(path: &Path) -> Result<Option<String>, CheckpointError> {
         .and_then(|m| m.get("format").cloned()))
 }
 
-/// Reads and checks a checkpoint file: complete, ours (`format` = `expected_format`), F32.
+/// Reads and checks a checkpoint file: complete, ours (`format` = `expected_format`), F32, every
+/// value finite, and the metadata every checkpoint carries present and well-formed (`version`,
+/// `env`, `env_steps` and `obs_dim` numbers, `action` a kind and a size; see
+/// [`Checkpoint::check_metadata`]). [`load_policy`] then checks the metadata against the tensors
+/// and the embedded config.
 pub fn read(path: &Path, expected_format: &str) -> Result<Checkpoint, CheckpointError> {
+    let ckpt = read_unchecked(path, expected_format)?;
+    ckpt.check_metadata()?;
+    ckpt.check_finite()?;
+    Ok(ckpt)
+}
+
+/// As [`read`], without the metadata and finiteness checks: what `inspect` shows before it
+/// refuses a file.
+pub fn read_unchecked(path: &Path, expected_format: &str) -> Result<Checkpoint, CheckpointError> {
     let bytes = std::fs::read(path).map_err(|e| CheckpointError::Io {
         path: path.to_path_buf(),
         what: "cannot read checkpoint",
@@ -230,7 +275,83 @@ pub fn read(path: &Path, expected_format: &str) -> Result<Checkpoint, Checkpoint
     })
 }
 
+/// The action kinds an `action` metadata value may name.
+const ACTION_KINDS: [&str; 3] = ["bernoulli", "gaussian", "categorical"];
+
 impl Checkpoint {
+    /// A [`CheckpointError::Metadata`] for `key` of this file.
+    fn bad_meta(&self, key: &str, found: String, expected: String) -> CheckpointError {
+        CheckpointError::Metadata {
+            path: self.path.clone(),
+            key: key.into(),
+            found,
+            expected,
+        }
+    }
+
+    /// A metadata value parsed as a whole number, refusing anything else.
+    fn meta_number(&self, key: &str) -> Result<u64, CheckpointError> {
+        let text = self.meta(key)?;
+        text.parse().map_err(|_| {
+            self.bad_meta(key, format!("{text:?}"), "a whole number".into())
+        })
+    }
+
+    /// The `action` metadata value: its kind and size (the JSON [`action_json`] writes).
+    pub fn action_kind_and_size(&self) -> Result<(String, u64), CheckpointError> {
+        let text = self.meta("action")?;
+        let expected = || {
+            format!(
+                "a JSON object with `kind` (one of {}) and a whole-number `size`",
+                ACTION_KINDS.join(", ")
+            )
+        };
+        let v: serde_json::Value = serde_json::from_str(text)
+            .map_err(|_| self.bad_meta("action", format!("{text:?}"), expected()))?;
+        match (v["kind"].as_str(), v["size"].as_u64()) {
+            (Some(kind), Some(size)) if ACTION_KINDS.contains(&kind) => Ok((kind.into(), size)),
+            _ => Err(self.bad_meta("action", text.into(), expected())),
+        }
+    }
+
+    /// Checks the metadata every checkpoint carries: `version` and `env` present, `env_steps`,
+    /// `obs_dim` (and `seed`, where present) whole numbers, `action` a kind and a size, and the
+    /// embedded `config` present.
+    pub fn check_metadata(&self) -> Result<(), CheckpointError> {
+        for key in ["version", "env", "config"] {
+            if self.meta(key)?.trim().is_empty() {
+                return Err(self.bad_meta(key, "empty".into(), "a value".into()));
+            }
+        }
+        self.meta_number("env_steps")?;
+        self.meta_number("obs_dim")?;
+        if self.metadata.contains_key("seed") {
+            self.meta_number("seed")?;
+        }
+        self.action_kind_and_size()?;
+        Ok(())
+    }
+
+    /// Refuses any tensor holding NaN or ±inf, naming the first such tensor and how many of its
+    /// values are bad.
+    pub fn check_finite(&self) -> Result<(), CheckpointError> {
+        for (name, (_, values)) in &self.tensors {
+            let nan = values.iter().filter(|x| x.is_nan()).count();
+            let inf = values.iter().filter(|x| x.is_infinite()).count();
+            if nan + inf > 0 {
+                return Err(CheckpointError::NonFinite {
+                    path: self.path.clone(),
+                    name: name.clone(),
+                    bad: nan + inf,
+                    nan,
+                    inf,
+                    total: values.len(),
+                });
+            }
+        }
+        Ok(())
+    }
+
     /// A metadata value, or a `Foreign` error naming the missing key.
     pub fn meta(&self, key: &str) -> Result<&str, CheckpointError> {
         self.metadata
@@ -245,7 +366,7 @@ impl Checkpoint {
     /// The resolved config the checkpoint was trained with.
     pub fn config(&self) -> Result<Config, CheckpointError> {
         let text = self.meta("config")?;
-        Config::from_toml_str(text, "config", &[]).map_err(|e| CheckpointError::Foreign {
+        Config::from_recorded_toml(text, "config").map_err(|e| CheckpointError::Foreign {
             path: self.path.clone(),
             detail: format!("its embedded {e}"),
         })
@@ -265,13 +386,82 @@ impl Checkpoint {
     }
 }
 
-/// Loads a policy checkpoint: rebuilds the network from its config and fills in its tensors,
-/// refusing missing tensors and shape mismatches. Returns the policy and its config.
+/// The first place where `found` and `expected` differ, as a JSON path (`policy[2].out`) with
+/// both values; `None` when they are equal.
+fn first_difference(
+    found: &serde_json::Value,
+    expected: &serde_json::Value,
+    at: String,
+) -> Option<(String, String, String)> {
+    use serde_json::Value;
+    let leaf = |at: String| Some((at, found.to_string(), expected.to_string()));
+    match (found, expected) {
+        (Value::Object(f), Value::Object(e)) => {
+            let keys: std::collections::BTreeSet<&String> = f.keys().chain(e.keys()).collect();
+            keys.into_iter().find_map(|k| {
+                let path = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
+                let (fv, ev) = (&f.get(k), &e.get(k));
+                match (fv, ev) {
+                    (Some(fv), Some(ev)) => first_difference(fv, ev, path),
+                    _ => Some((
+                        path,
+                        fv.map_or("absent".into(), Value::to_string),
+                        ev.map_or("absent".into(), Value::to_string),
+                    )),
+                }
+            })
+        }
+        (Value::Array(f), Value::Array(e)) if f.len() == e.len() => f
+            .iter()
+            .zip(e)
+            .enumerate()
+            .find_map(|(i, (fv, ev))| first_difference(fv, ev, format!("{at}[{i}]"))),
+        (Value::Array(f), Value::Array(e)) => Some((
+            at,
+            format!("{} entries", f.len()),
+            format!("{} entries", e.len()),
+        )),
+        _ if found == expected => None,
+        _ => leaf(at),
+    }
+}
+
+/// Loads a policy checkpoint: rebuilds the network from its config and fills in its tensors.
+/// Refuses what [`read`] refuses, a `obs_dim`, `action` or `architecture` that disagrees with the
+/// world and network its embedded config builds, missing tensors and shape mismatches. Returns the
+/// policy and its config.
 pub fn load_policy(path: &Path) -> Result<(ActorCritic, Config, Checkpoint), CheckpointError> {
     let ckpt = read(path, POLICY_FORMAT)?;
     let config = ckpt.config()?;
     ckpt.expect_world(config.env.name.as_str())?;
     let world = make_world(&config);
+    let world_name = config.world_label();
+    let obs_dim = ckpt.meta_number("obs_dim")?;
+    if obs_dim != world.obs_dim() as u64 {
+        return Err(ckpt.bad_meta(
+            "obs_dim",
+            obs_dim.to_string(),
+            format!(
+                "{} (the observation width of its config's world {world_name})",
+                world.obs_dim()
+            ),
+        ));
+    }
+    let (kind, size) = ckpt.action_kind_and_size()?;
+    let space = world.action_space();
+    let want = action_json(&space);
+    let (want_kind, want_size) = (want["kind"].as_str().unwrap_or(""), want["size"].as_u64());
+    if kind != want_kind || Some(size) != want_size {
+        return Err(ckpt.bad_meta(
+            "action",
+            format!("kind `{kind}` of size {size}"),
+            format!(
+                "kind `{want_kind}` of size {} (the action space of its config's world \
+                 {world_name})",
+                want_size.unwrap_or(0)
+            ),
+        ));
+    }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let mut policy = ActorCritic::new(
         &config.policy,
@@ -283,6 +473,22 @@ pub fn load_policy(path: &Path) -> Result<(ActorCritic, Config, Checkpoint), Che
         path: path.to_path_buf(),
         detail: format!("cannot build its network: {e}"),
     })?;
+    let text = ckpt.meta("architecture")?;
+    let arch: serde_json::Value = serde_json::from_str(text).map_err(|_| {
+        ckpt.bad_meta(
+            "architecture",
+            "not valid JSON".into(),
+            "the JSON description of the network".into(),
+        )
+    })?;
+    if let Some((at, found, expected)) = first_difference(&arch, &policy.describe(), String::new())
+    {
+        return Err(ckpt.bad_meta(
+            "architecture",
+            format!("{found} at `{at}`"),
+            format!("{expected} (the network its config builds)"),
+        ));
+    }
     for (name, shape) in policy.expected_shapes() {
         let tensor_err = |detail: String| CheckpointError::Tensor {
             path: path.to_path_buf(),

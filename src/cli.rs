@@ -1,6 +1,6 @@
 //! Command-line definitions and their dispatch (`train`, `eval`, `inspect`, `mc-study`).
 
-use crate::checkpoint::{load_policy, peek_format, read, POLICY_FORMAT, TABLE_FORMAT};
+use crate::checkpoint::{load_policy, peek_format, read_unchecked, POLICY_FORMAT, TABLE_FORMAT};
 use crate::config::Config;
 use crate::eval::{evaluate, EvalOptions};
 use crate::train::{train, TrainOptions};
@@ -26,7 +26,9 @@ pub enum Command {
     Train(TrainArgs),
     /// Evaluate a checkpoint on held-out episodes.
     Eval(EvalArgs),
-    /// Show a checkpoint's metadata and tensor shapes.
+    /// Show a checkpoint's metadata and tensor shapes; exits 1 after them with one line on
+    /// stderr if `eval` would refuse the file (non-finite tensors, metadata that disagrees with
+    /// its tensors or config).
     Inspect(InspectArgs),
     /// Print a policy's action distribution and value for observations read from a JSON file.
     Act(ActArgs),
@@ -511,7 +513,9 @@ fn run_inspect(args: InspectArgs) -> Result<()> {
         Some(TABLE_FORMAT) => TABLE_FORMAT,
         _ => POLICY_FORMAT,
     };
-    let ckpt = read(&args.checkpoint, format)?;
+    // Shows what the file holds, then refuses it (exit 1, one line on stderr) exactly where
+    // `eval` would: non-finite tensors, or metadata that disagrees with its tensors or config.
+    let ckpt = read_unchecked(&args.checkpoint, format)?;
     println!("{}", args.checkpoint.display());
     for (k, v) in &ckpt.metadata {
         if k == "config" || (k == "architecture" && format == POLICY_FORMAT) {
@@ -523,12 +527,12 @@ fn run_inspect(args: InspectArgs) -> Result<()> {
     for (name, (shape, _)) in &ckpt.tensors {
         println!("    {name:<24} {shape:?}");
     }
-    if let Some(arch) = ckpt
+    if let Some(v) = ckpt
         .metadata
         .get("architecture")
         .filter(|_| format == POLICY_FORMAT)
+        .and_then(|arch| serde_json::from_str::<serde_json::Value>(arch).ok())
     {
-        let v: serde_json::Value = serde_json::from_str(arch)?;
         println!("  architecture:");
         for part in ["trunk", "policy", "value"] {
             if let Some(layers) = v.get(part).and_then(|l| l.as_array()) {
@@ -552,6 +556,11 @@ fn run_inspect(args: InspectArgs) -> Result<()> {
         }
     } else if format == TABLE_FORMAT {
         println!("  exports to   nothing (Q-tables are not exported; policies are)");
+    }
+    if format == TABLE_FORMAT {
+        crate::tabular::mc::load_table(&args.checkpoint)?;
+    } else {
+        load_policy(&args.checkpoint)?;
     }
     Ok(())
 }

@@ -12,6 +12,7 @@ use std::path::Path;
 mod a2c;
 mod env;
 mod landing2d;
+pub mod limits;
 mod mc;
 mod policy;
 mod ppo;
@@ -137,6 +138,22 @@ impl Config {
         source: &str,
         overrides: &[String],
     ) -> Result<Config, ConfigError> {
+        Config::parse(text, source, overrides, true)
+    }
+
+    /// As [`Config::from_toml_str`], for a config recorded with a past run (a checkpoint's
+    /// metadata): every check but the machine's free memory ([`limits`]), since using one
+    /// allocates no rollout.
+    pub fn from_recorded_toml(text: &str, source: &str) -> Result<Config, ConfigError> {
+        Config::parse(text, source, &[], false)
+    }
+
+    fn parse(
+        text: &str,
+        source: &str,
+        overrides: &[String],
+        check_memory: bool,
+    ) -> Result<Config, ConfigError> {
         let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| ConfigError {
             source: source.to_string(),
             key: String::new(),
@@ -165,10 +182,16 @@ impl Config {
                     expected: e.inner().message().to_string(),
                 }
             })?;
-        config.validate(source).map_err(|mut e| {
-            e.source = source_for(&e.key);
-            e
-        })?;
+        config
+            .validate(source)
+            .and_then(|()| match check_memory {
+                true => limits::check_memory(&config, source, limits::available_memory()),
+                false => Ok(()),
+            })
+            .map_err(|mut e| {
+                e.source = source_for(&e.key);
+                e
+            })?;
         Ok(config)
     }
 
@@ -215,7 +238,7 @@ impl Config {
     }
 
     /// Checks every value's range, section by section (each section's checks sit beside its
-    /// struct); the first violation is returned.
+    /// struct), then the sane bounds of [`limits`]; the first violation is returned.
     pub fn validate(&self, source: &str) -> Result<(), ConfigError> {
         let mut c = Checker {
             source,
@@ -233,6 +256,7 @@ impl Config {
         self.ppo.validate(&mut c);
         self.targets2d.validate(&mut c);
         self.mc.validate(&mut c);
+        limits::check_bounds(self, &mut c);
         match c.first {
             Some(e) => Err(e),
             None => Ok(()),
