@@ -71,8 +71,8 @@ pub enum CheckpointError {
     },
     /// A tensor holds NaN or infinite values (a diverged run, or a corrupted file).
     #[error(
-        "{path}: tensor `{name}` holds {bad} non-finite values of {total} ({nan} NaN, {inf} \
-         infinite): refusing a diverged or corrupted checkpoint"
+        "{path}: tensor `{name}` has non-finite values: {bad} of {total} ({nan} NaN, {inf} \
+         ±inf); refusing a diverged or corrupted checkpoint"
     )]
     NonFinite {
         /// The file.
@@ -292,9 +292,8 @@ impl Checkpoint {
     /// A metadata value parsed as a whole number, refusing anything else.
     fn meta_number(&self, key: &str) -> Result<u64, CheckpointError> {
         let text = self.meta(key)?;
-        text.parse().map_err(|_| {
-            self.bad_meta(key, format!("{text:?}"), "a whole number".into())
-        })
+        text.parse()
+            .map_err(|_| self.bad_meta(key, format!("{text:?}"), "a whole number".into()))
     }
 
     /// The `action` metadata value: its kind and size (the JSON [`action_json`] writes).
@@ -399,7 +398,11 @@ fn first_difference(
         (Value::Object(f), Value::Object(e)) => {
             let keys: std::collections::BTreeSet<&String> = f.keys().chain(e.keys()).collect();
             keys.into_iter().find_map(|k| {
-                let path = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
+                let path = if at.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{at}.{k}")
+                };
                 let (fv, ev) = (&f.get(k), &e.get(k));
                 match (fv, ev) {
                     (Some(fv), Some(ev)) => first_difference(fv, ev, path),

@@ -78,7 +78,10 @@ fn episode_steps(config: &Config) -> (&'static str, u64) {
     match config.env.name {
         EnvName::Landing2d => ("landing2d.max_steps", config.landing2d.max_steps as u64),
         EnvName::Targets2d => ("targets2d.max_steps", config.targets2d.max_steps as u64),
-        EnvName::Hover3d => ("quad3d.hover.duration_s", secs(q.hover.duration_s, q.control_hz)),
+        EnvName::Hover3d => (
+            "quad3d.hover.duration_s",
+            secs(q.hover.duration_s, q.control_hz),
+        ),
         EnvName::Navigate3d => (
             "quad3d.navigate.duration_s",
             secs(q.navigate.duration_s, q.control_hz),
@@ -114,17 +117,18 @@ fn rollout_steps(config: &Config) -> Option<(&'static str, usize)> {
 pub(super) fn check_bounds(config: &Config, c: &mut Checker) {
     let at_most = |c: &mut Checker, key: &str, v: u64, max: u64, what: &str| {
         c.check(v <= max, key, || {
-            format!("{v} is over the limit of {max} {what} (a sane bound, see src/config/limits.rs)")
+            format!(
+                "{v} is over the limit of {max} {what} (a sane bound, see src/config/limits.rs)"
+            )
         });
     };
     let n = config.env.num_envs;
     c.check(n <= MAX_NUM_ENVS, "env.num_envs", || {
         let e = estimate(config);
         let memory = match available_memory() {
-            Some((avail, from)) if e.total() > avail => format!(
-                ", more than the {} available ({from})",
-                human_bytes(avail)
-            ),
+            Some((avail, from)) if e.total() > avail => {
+                format!(", more than the {} available ({from})", human_bytes(avail))
+            }
             _ => String::new(),
         };
         format!(
@@ -133,8 +137,10 @@ pub(super) fn check_bounds(config: &Config, c: &mut Checker) {
             e.describe()
         )
     });
-    for (key, steps) in [("ppo.n_steps", config.ppo.n_steps), ("a2c.n_steps", config.a2c.n_steps)]
-    {
+    for (key, steps) in [
+        ("ppo.n_steps", config.ppo.n_steps),
+        ("a2c.n_steps", config.a2c.n_steps),
+    ] {
         at_most(c, key, steps as u64, MAX_N_STEPS as u64, "steps per world");
     }
     if let Some((key, steps)) = rollout_steps(config) {
@@ -147,22 +153,64 @@ pub(super) fn check_bounds(config: &Config, c: &mut Checker) {
         });
     }
     let p = &config.ppo;
-    at_most(c, "ppo.minibatch_size", p.minibatch_size as u64, MAX_BATCH as u64, "samples");
-    at_most(c, "ppo.epochs", p.epochs as u64, MAX_EPOCHS as u64, "epochs");
+    at_most(
+        c,
+        "ppo.minibatch_size",
+        p.minibatch_size as u64,
+        MAX_BATCH as u64,
+        "samples",
+    );
+    at_most(
+        c,
+        "ppo.epochs",
+        p.epochs as u64,
+        MAX_EPOCHS as u64,
+        "epochs",
+    );
     for (key, layers) in [
         ("policy.hidden", &config.policy.hidden),
         ("policy.critic_hidden", &config.policy.critic_hidden),
     ] {
-        at_most(c, key, layers.len() as u64, MAX_HIDDEN_LAYERS as u64, "hidden layers");
+        at_most(
+            c,
+            key,
+            layers.len() as u64,
+            MAX_HIDDEN_LAYERS as u64,
+            "hidden layers",
+        );
         if let Some(&w) = layers.iter().max() {
-            at_most(c, key, w as u64, MAX_HIDDEN_WIDTH as u64, "units in a layer");
+            at_most(
+                c,
+                key,
+                w as u64,
+                MAX_HIDDEN_WIDTH as u64,
+                "units in a layer",
+            );
         }
     }
     let t = &config.train;
-    at_most(c, "train.eval_episodes", t.eval_episodes as u64, MAX_EVAL_EPISODES as u64, "episodes");
-    at_most(c, "train.threads", t.threads as u64, MAX_THREADS as u64, "threads");
+    at_most(
+        c,
+        "train.eval_episodes",
+        t.eval_episodes as u64,
+        MAX_EVAL_EPISODES as u64,
+        "episodes",
+    );
+    at_most(
+        c,
+        "train.threads",
+        t.threads as u64,
+        MAX_THREADS as u64,
+        "threads",
+    );
     let clamp = config.mc.state_clamp as u64;
-    at_most(c, "mc.state_clamp", clamp, MAX_STATE_CLAMP as u64, "(metres each way)");
+    at_most(
+        c,
+        "mc.state_clamp",
+        clamp,
+        MAX_STATE_CLAMP as u64,
+        "(metres each way)",
+    );
     let (key, steps) = episode_steps(config);
     c.check(steps <= MAX_EPISODE_STEPS, key, || {
         format!(
@@ -253,7 +301,12 @@ pub fn estimate(config: &Config) -> Estimate {
     // Parameters, gradients, two Adam (or one RMSprop) moments, the fused path's copies and the
     // best-so-far checkpoint: six copies.
     let network = params * 6.0 * f32s;
-    let units: f64 = pol.hidden.iter().chain(critic_hidden).map(|&h| h as f64).sum();
+    let units: f64 = pol
+        .hidden
+        .iter()
+        .chain(critic_hidden)
+        .map(|&h| h as f64)
+        .sum();
     // Forward and backward activations of a batch of `rows`: about four floats per unit.
     let activations = |rows: f64| rows * (units + obs_dim + heads) * 4.0 * f32s;
     // Per sample: observation, action, log-prob, value, reward, done, advantage, return, the
@@ -288,11 +341,13 @@ pub fn estimate(config: &Config) -> Estimate {
 /// `/proc/meminfo`, or the cgroup (v2) limit less its usage when that is smaller. `None` when
 /// neither can be read.
 pub fn available_memory() -> Option<(f64, &'static str)> {
-    let meminfo = std::fs::read_to_string("/proc/meminfo").ok().and_then(|text| {
-        let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-        let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-        Some((kb * 1024.0, "MemAvailable"))
-    });
+    let meminfo = std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|text| {
+            let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+            let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+            Some((kb * 1024.0, "MemAvailable"))
+        });
     let read = |f: &str| -> Option<f64> {
         std::fs::read_to_string(format!("/sys/fs/cgroup/{f}"))
             .ok()?
@@ -340,16 +395,21 @@ pub fn check_memory(
     let n = config.env.num_envs;
     let (key, setting) = if e.table >= e.worlds.max(e.rollout).max(e.network) {
         let c = config.mc.state_clamp;
-        ("mc.state_clamp".to_string(), format!("mc.state_clamp = {c}"))
+        (
+            "mc.state_clamp".to_string(),
+            format!("mc.state_clamp = {c}"),
+        )
     } else if e.network >= e.worlds.max(e.rollout) {
         let h = &config.policy.hidden;
-        ("policy.hidden".to_string(), format!("policy.hidden = {h:?}"))
+        (
+            "policy.hidden".to_string(),
+            format!("policy.hidden = {h:?}"),
+        )
     } else if e.rollout > e.worlds {
         match rollout_steps(config) {
-            Some((k, steps)) if steps > n => (
-                k.to_string(),
-                format!("env.num_envs = {n} × {k} = {steps}"),
-            ),
+            Some((k, steps)) if steps > n => {
+                (k.to_string(), format!("env.num_envs = {n} × {k} = {steps}"))
+            }
             Some((k, steps)) => (
                 "env.num_envs".to_string(),
                 format!("env.num_envs = {n} × {k} = {steps}"),
