@@ -484,14 +484,24 @@ pub fn load_policy(path: &Path) -> Result<(ActorCritic, Config, Checkpoint), Che
             "the JSON description of the network".into(),
         )
     })?;
-    if let Some((at, found, expected)) = first_difference(&arch, &policy.describe(), String::new())
-    {
+    let described = policy.describe();
+    if let Some((at, found, expected)) = first_difference(&arch, &described, String::new()) {
         return Err(ckpt.bad_meta(
             "architecture",
             format!("{found} at `{at}`"),
             format!("{expected} (the network its config builds)"),
         ));
     }
+    // The weights that read the observation: the trunk's first, or the policy's and value's.
+    let parts: &[&str] = match described["trunk"].is_array() {
+        true => &["trunk"],
+        false => &["policy", "value"],
+    };
+    let first_layers: Vec<String> = parts
+        .iter()
+        .filter_map(|part| described[part].as_array()?.first()?["weight"].as_str())
+        .map(String::from)
+        .collect();
     for (name, shape) in policy.expected_shapes() {
         let tensor_err = |detail: String| CheckpointError::Tensor {
             path: path.to_path_buf(),
@@ -503,8 +513,15 @@ pub fn load_policy(path: &Path) -> Result<(ActorCritic, Config, Checkpoint), Che
             .get(&name)
             .ok_or_else(|| tensor_err("missing from the file".into()))?;
         if *found != shape {
+            // A first layer's input width is the observation width.
+            let inputs = match (found.last(), shape.last()) {
+                (Some(&f), Some(&e)) if first_layers.contains(&name) && f != e => {
+                    format!(" (it takes {f} inputs, metadata `obs_dim` is {obs_dim})")
+                }
+                _ => String::new(),
+            };
             return Err(tensor_err(format!(
-                "has shape {found:?}, expected {shape:?} for this architecture"
+                "has shape {found:?}, expected {shape:?} for this architecture{inputs}"
             )));
         }
         policy

@@ -218,7 +218,15 @@ fn an_obs_dim_that_disagrees_with_the_tensors_or_config_is_refused() {
         }
     }
     let path = write("narrow", (meta, tensors));
-    refused_by_eval_and_inspect(&path, &["policy.0.weight", "[64, 14]", "[64, 15]"]);
+    refused_by_eval_and_inspect(
+        &path,
+        &[
+            "policy.0.weight",
+            "[64, 14]",
+            "[64, 15]",
+            "14 inputs, metadata `obs_dim` is 15",
+        ],
+    );
 }
 
 #[test]
