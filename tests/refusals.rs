@@ -394,7 +394,7 @@ fn a_config_that_does_not_fit_in_memory_is_refused() {
         eprintln!("skipped: MemAvailable unreadable or over 80 GB");
         return;
     }
-    let hidden = format!("policy.hidden=[{}]", vec!["16384"; 8].join(", "));
+    let hidden = format!("policy.hidden=[{}]", ["16384"; 8].join(", "));
     let out = train_briefly(&[&hidden]);
     assert_one_clear_line(
         &out,

@@ -407,12 +407,9 @@ pub fn check_memory(
         )
     } else if e.rollout > e.worlds {
         match rollout_steps(config) {
-            Some((k, steps)) if steps > n => {
-                (k.to_string(), format!("env.num_envs = {n} × {k} = {steps}"))
-            }
             Some((k, steps)) => (
-                "env.num_envs".to_string(),
-                format!("env.num_envs = {n} × {k} = {steps}"),
+                if steps > n { k } else { "env.num_envs" }.to_string(),
+                format!("env.num_envs × {k} = {n} × {steps}"),
             ),
             None => {
                 let steps = episode_steps(config).1;
@@ -463,14 +460,25 @@ mod tests {
     fn too_little_memory_is_refused_with_the_estimate() {
         let c = Config::default();
         let e = check_memory(&c, "x.toml", Some((1024.0 * 1024.0, "MemAvailable"))).unwrap_err();
-        assert_eq!(e.key, "env.num_envs", "{e}");
+        assert_eq!(e.key, "ppo.n_steps", "{e}");
+        assert!(
+            e.expected.contains("env.num_envs × ppo.n_steps = 8 × 256"),
+            "{e}"
+        );
         assert!(e.expected.contains("more than the 1.0 MB available"), "{e}");
         check_memory(&c, "x.toml", Some((1e12, "MemAvailable"))).unwrap();
         check_memory(&c, "x.toml", None).unwrap();
         let mut c = Config::default();
-        c.ppo.n_steps = 100_000;
+        c.env.num_envs = 60_000;
+        c.ppo.n_steps = 16;
         let e = check_memory(&c, "x.toml", Some((64.0 * 1024.0 * 1024.0, "test"))).unwrap_err();
-        assert_eq!(e.key, "ppo.n_steps", "{e}");
+        assert_eq!(e.key, "env.num_envs", "{e}");
+        c.train.algo = AlgoName::Reinforce;
+        let e = check_memory(&c, "x.toml", Some((64.0 * 1024.0 * 1024.0, "test"))).unwrap_err();
+        assert!(
+            e.expected.contains("whole episodes of up to 500 steps"),
+            "{e}"
+        );
     }
 
     #[test]
