@@ -56,17 +56,18 @@ const EVAL_WORLDS: usize = 16;
 /// worlds from the shipped config are built into a `VecEnv` (which resets them) and stepped 50
 /// times with zero actions, keeping every earlier kind alive so freed memory is not reused; the
 /// growth of the process's RSS (VmRSS) is divided by 1000. On the 2-core development machine
-/// (glibc malloc, release build) that gave landing2d 33.0 KB, targets2d 29.2 KB, hover3d
-/// 39.7 KB, navigate3d 37.2 KB, mission3d 40.9 KB, waypoints3d with the quadrotor 34.9 KB and
-/// with the tailsitter 34.5 KB. The constants round each up to the next KB.
+/// (glibc malloc, release build), in that order and then in reverse order, that gave landing2d
+/// 33.0 / 29.7 KB, targets2d 29.2 / 30.4 KB, hover3d 39.7 / 39.2 KB, navigate3d 37.2 / 37.2 KB,
+/// mission3d 40.9 / 41.2 KB, waypoints3d with the quadrotor 34.9 / 35.2 KB and with the
+/// tailsitter 34.5 / 35.4 KB. The constants round the larger of each pair up to the next KB.
 pub fn world_bytes(config: &Config) -> f64 {
     let kb = match config.env.name {
         EnvName::Landing2d => 34.0,
-        EnvName::Targets2d => 30.0,
+        EnvName::Targets2d => 31.0,
         EnvName::Hover3d => 40.0,
         EnvName::Navigate3d => 38.0,
-        EnvName::Mission3d => 41.0,
-        EnvName::Waypoints3d => 35.0,
+        EnvName::Mission3d => 42.0,
+        EnvName::Waypoints3d => 36.0,
     };
     kb * 1024.0
 }
