@@ -122,13 +122,13 @@ pub fn action_json(space: &ActionSpace) -> serde_json::Value {
     }
 }
 
-/// Writes `tensors` with `metadata` to `path` atomically (temporary file, then rename).
+/// Writes `tensors` with `metadata` to `path` atomically and durably (temporary file, fsync,
+/// rename; see [`crate::snapshot::write_bytes_atomic`]).
 pub fn write_atomic(
     path: &Path,
     tensors: Vec<(String, Tensor)>,
     metadata: HashMap<String, String>,
 ) -> Result<(), CheckpointError> {
-    let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
     let io = |what, error| CheckpointError::Io {
         path: path.to_path_buf(),
         what,
@@ -137,14 +137,10 @@ pub fn write_atomic(
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| io("cannot create folder", e))?;
     }
-    safetensors::serialize_to_file(tensors, Some(metadata), &tmp).map_err(|e| {
-        CheckpointError::Io {
-            path: tmp.clone(),
-            what: "cannot write",
-            error: std::io::Error::other(e.to_string()),
-        }
-    })?;
-    std::fs::rename(&tmp, path).map_err(|e| io("cannot rename temporary file into place", e))
+    let bytes = safetensors::serialize(tensors, Some(metadata))
+        .map_err(|e| io("cannot serialise", std::io::Error::other(e.to_string())))?;
+    crate::snapshot::write_bytes_atomic(path, &bytes)
+        .map_err(|e| io("cannot write (the previous file, if any, is intact)", e))
 }
 
 /// Saves `policy` trained under `config` after `env_steps` steps.

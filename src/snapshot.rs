@@ -222,6 +222,18 @@ impl Snapshot {
 /// Writes `bytes` to `path` as [`Snapshot::write_atomic`] does; errors name the file and say
 /// that the previous version is intact.
 pub fn write_file_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_bytes_atomic(path, bytes).map_err(|e| {
+        anyhow::anyhow!(
+            "{}: cannot write ({e}); the previous version, if any, is intact",
+            path.display()
+        )
+    })
+}
+
+/// Writes `bytes` to `path` durably and atomically: a temporary file beside it
+/// (`<name>.tmp.<pid>`), fsynced, renamed over `path`, then the folder synced. A failure removes
+/// the temporary file and leaves any previous `path` whole.
+pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
     let result = (|| -> std::io::Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
@@ -237,14 +249,10 @@ pub fn write_file_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         }
         Ok(())
     })();
-    if let Err(e) = result {
+    if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
-        bail!(
-            "{}: cannot write ({e}); the previous version, if any, is intact",
-            path.display()
-        );
     }
-    Ok(())
+    result
 }
 
 #[cfg(test)]
