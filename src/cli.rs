@@ -7,7 +7,7 @@ use crate::train::state::STATE_FILE;
 use crate::train::{train, TrainOptions};
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -554,8 +554,33 @@ fn write_replay(
     Ok(())
 }
 
+/// `inspect` of a run's training state: its counters and arrays.
+fn inspect_state(path: &Path) -> Result<()> {
+    let s = crate::snapshot::Snapshot::read(path)?;
+    println!("{}", path.display());
+    for (k, v) in &s.meta {
+        if k != "config" {
+            println!("  {k:<16} {v}");
+        }
+    }
+    for (k, name) in [
+        ("loop.best", "best held-out"),
+        ("loop.wall_s", "wall s so far"),
+    ] {
+        if let Ok(v) = s.get_scalar::<f64>(k) {
+            println!("  {name:<16} {v}");
+        }
+    }
+    println!("  arrays:");
+    for (name, dtype, shape) in s.arrays() {
+        println!("    {name:<32} {dtype:<4} {shape:?}");
+    }
+    Ok(())
+}
+
 fn run_inspect(args: InspectArgs) -> Result<()> {
     let format = match peek_format(&args.checkpoint)?.as_deref() {
+        Some(crate::train::state::STATE_FORMAT) => return inspect_state(&args.checkpoint),
         Some(TABLE_FORMAT) => TABLE_FORMAT,
         _ => POLICY_FORMAT,
     };

@@ -117,6 +117,13 @@ impl Snapshot {
         Ok(self.get_len::<T>(name, 1)?[0])
     }
 
+    /// Every stored array as (name, element type, shape), in name order.
+    pub fn arrays(&self) -> impl Iterator<Item = (&str, String, &[usize])> {
+        self.blobs
+            .iter()
+            .map(|(k, b)| (k.as_str(), format!("{:?}", b.dtype), b.shape.as_slice()))
+    }
+
     /// Whether an array is stored under `name`.
     pub fn contains(&self, name: &str) -> bool {
         self.blobs.contains_key(name)

@@ -116,6 +116,24 @@ def check(binary, ckpt, label, rng):
     return ok
 
 
+def check_state(run_dir, label):
+    """The run's training state is plain safetensors too: numpy reads every array, and its policy
+    vectors hold the final checkpoint's weights (the state was saved at the same step)."""
+    path = run_dir / "state.safetensors"
+    arrays = load_file(str(path))
+    with safe_open(str(path), framework="numpy") as f:
+        meta = f.metadata()
+    final = load_file(str(run_dir / "final.safetensors"))
+    flat = np.concatenate([final[k].ravel() for k in sorted(final) if k.startswith("policy.")
+                           and not k.startswith("policy.log_std")])
+    ok = (meta["format"] == "flightschool-state/1"
+          and all(np.all(np.isfinite(v)) for v in arrays.values() if v.dtype.kind == "f")
+          and arrays["policy.var0"].size == flat.size)
+    print(f"{label}: state.safetensors {'ok' if ok else 'FAILED'} "
+          f"({len(arrays)} arrays, env_steps {meta.get('env_steps')})")
+    return ok
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--bin", default=str(ROOT / "target" / "release" / "flightschool"))
@@ -135,7 +153,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         for label, train_args in cases:
             ckpt = train(args.bin, pathlib.Path(tmp), label, train_args)
-            if check(args.bin, ckpt, label, rng):
+            if check(args.bin, ckpt, label, rng) and check_state(ckpt.parent, label):
                 passed += 1
             else:
                 failed += 1

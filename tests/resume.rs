@@ -360,6 +360,18 @@ fn a_state_of_another_run_or_version_is_refused() {
     assert!(!out.status.success());
     assert!(stderr.contains("saved by flightschool 0.0.1"), "{stderr}");
     assert_eq!(stderr.trim_end().lines().count(), 1, "one line: {stderr}");
+    // `inspect` shows a state's counters and arrays.
+    let out = bin()
+        .arg("inspect")
+        .arg(reference.join("state.safetensors"))
+        .output()
+        .unwrap();
+    assert_ok(&out);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("flightschool-state/1") && text.contains("optim.m0"),
+        "{text}"
+    );
     // A policy file given to --resume.
     let out = resume_cmd(&reference.join("final.safetensors"))
         .output()
