@@ -372,6 +372,19 @@ fn a_state_of_another_run_or_version_is_refused() {
         text.contains("flightschool-state/1") && text.contains("optim.m0"),
         "{text}"
     );
+    // --init-from into a directory that holds a run would overwrite its history: refused.
+    let out = bin()
+        .args(["train", "--quiet", "--init-from"])
+        .arg(reference.join("best.safetensors"))
+        .arg("--run-dir")
+        .arg(reference)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("already holds a run"),
+        "{stderr}"
+    );
     // A policy file given to --resume.
     let out = resume_cmd(&reference.join("final.safetensors"))
         .output()

@@ -50,6 +50,21 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
 
 /// The network training loop (see the module docs).
 pub fn train_network(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
+    if let Some(file) = &opts.init_from {
+        let dir = opts
+            .run_dir
+            .clone()
+            .unwrap_or_else(|| default_run_dir(config));
+        if dir.join("metrics.csv").exists() {
+            bail!(
+                "{}: already holds a run; --init-from {} starts a new one, so give it a new \
+                 --run-dir (or continue this run exactly with --resume {})",
+                dir.display(),
+                file.display(),
+                dir.display()
+            );
+        }
+    }
     let run_dir = prepare_run_dir(config, opts)?;
 
     let (mut policy, mut env, mut rng) = build(config)?;
