@@ -23,7 +23,7 @@ fn main() {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let mut obs = vec![0.0; world.obs_dim()];
     let (mut pobs, mut act) = (Vec::new(), Vec::new());
-    println!("episode,outcome,steps,switch_step,final_dist,max_dist_hold,mean_dist_last5s,min_clearance,final_speed,final_z");
+    println!("episode,outcome,steps,switch_step,final_dist,max_dist_hold,mean_dist_last5s,min_clearance,final_speed,final_x,final_y,final_z");
     for k in 0..episodes {
         world.reset(eval_episode_seed(seed, k), &mut obs);
         let last = *world.task().goals.last().unwrap();
@@ -52,13 +52,15 @@ fn main() {
         let last5 = &dists[n.saturating_sub(150)..];
         let st = world.sim().state();
         println!(
-            "{k},{outcome},{steps},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}",
+            "{k},{outcome},{steps},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}",
             switch.map_or(-1, |s| s as i64),
             dists[n - 1],
             tail.iter().cloned().fold(0.0, f32::max),
             last5.iter().sum::<f32>() / last5.len() as f32,
             min_clear,
             st.velocity.length(),
+            st.position.x,
+            st.position.y,
             st.position.z,
         );
     }
