@@ -57,12 +57,13 @@ struct SliceStats {
     forward_time: Duration,
 }
 
-/// The clipped-surrogate loss of samples `idx` (with their normalised advantages `adv`),
-/// back-propagated.
+/// The clipped-surrogate loss of samples `idx` (with their normalised advantages `adv`) and
+/// entropy-bonus weight `ent_coef`, back-propagated.
 fn slice_grads(
     policy: &ActorCritic,
     r: &Rollout,
     c: &PpoConfig,
+    ent_coef: f32,
     idx: &[usize],
     adv: &[f32],
 ) -> Result<(GradStore, SliceStats)> {
@@ -79,7 +80,7 @@ fn slice_grads(
     let spec = LossSpec {
         kind: policy.kind,
         surrogate: Surrogate::Clipped { clip: c.clip },
-        ent_coef: c.ent_coef,
+        ent_coef,
         value: Some(ValueTerm {
             coef: c.value_coef,
             scale: 0.5,
@@ -99,6 +100,16 @@ fn slice_grads(
         forward_time,
     };
     Ok((grads, measured))
+}
+
+/// The entropy-bonus weight at `progress` ∈ [0, 1] of the run: `ent_coef`, decayed linearly to
+/// 0 when `ent_decay` is set.
+fn entropy_weight(c: &PpoConfig, progress: f64) -> f32 {
+    if c.ent_decay {
+        c.ent_coef * (1.0 - progress).clamp(0.0, 1.0) as f32
+    } else {
+        c.ent_coef
+    }
 }
 
 /// [`super::REGISTRY`]'s builder: `[ppo]` of `config`, `train.threads` gradient threads, over
@@ -169,6 +180,7 @@ impl Algorithm for Ppo {
             gae_lambda: c.gae_lambda,
         };
         let (lr, episodes) = self.state.collect(&collect, env, policy, rng, progress)?;
+        let ent_coef = entropy_weight(c, progress);
         let r = &self.state.rollout;
         let batch = r.len();
         let vars = policy.vars();
@@ -190,7 +202,7 @@ impl Algorithm for Ppo {
                 // `train.threads` slices of the minibatch, their gradients merged (see optim).
                 let (mut grads, parts) =
                     data_parallel_grads(mb.len(), self.pool.as_ref(), &vars, |s| {
-                        slice_grads(policy, r, c, &mb[s.clone()], &adv[s])
+                        slice_grads(policy, r, c, ent_coef, &mb[s.clone()], &adv[s])
                     })?;
                 let n = mb.len() as f32;
                 let forward_time = parts[0].1.forward_time;
@@ -259,13 +271,27 @@ impl Algorithm for Ppo {
 
 #[cfg(test)]
 mod tests {
-    use super::Ppo;
+    use super::{entropy_weight, Ppo};
     use crate::algos::Algorithm;
     use crate::config::Config;
     use crate::policy::ActorCritic;
     use crate::worlds::{make_world, VecEnv};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn entropy_weight_decays_linearly_to_zero_only_when_asked() {
+        let mut c = crate::config::PpoConfig {
+            ent_coef: 0.01,
+            ..Default::default()
+        };
+        assert_eq!(entropy_weight(&c, 0.75), 0.01);
+        c.ent_decay = true;
+        assert_eq!(entropy_weight(&c, 0.0), 0.01);
+        assert!((entropy_weight(&c, 0.75) - 0.0025).abs() < 1e-9);
+        assert_eq!(entropy_weight(&c, 1.0), 0.0);
+        assert_eq!(entropy_weight(&c, 1.5), 0.0);
+    }
 
     #[test]
     fn ppo_ratio_is_one_on_the_first_minibatch_of_the_first_epoch() {

@@ -31,8 +31,11 @@ pub struct PpoConfig {
     pub target_kl: f32,
     /// Value-loss weight.
     pub value_coef: f32,
-    /// Entropy-bonus weight.
+    /// Entropy-bonus weight (the start value when decaying).
     pub ent_coef: f32,
+    /// Linearly decay the entropy-bonus weight to 0 over the run, so that the last updates
+    /// sharpen the policy that is then evaluated deterministically.
+    pub ent_decay: bool,
     /// Global gradient-norm clip.
     pub max_grad_norm: f32,
     /// Normalise advantages per minibatch.
@@ -57,6 +60,7 @@ impl Default for PpoConfig {
             target_kl: 0.0,
             value_coef: 0.5,
             ent_coef: 0.01,
+            ent_decay: false,
             max_grad_norm: 0.5,
             normalize_advantages: true,
             normalize_rewards: false,
