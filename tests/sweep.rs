@@ -240,8 +240,8 @@ fn every_shipped_sweep_file_expands() {
         let s = sweep::load(&path).unwrap_or_else(|e| panic!("{e}"));
         assert!(!s.runs.is_empty(), "{name}: no runs");
         n += 1;
-        if name.starts_with("sweep-waypoints3d") {
-            // Both rotor models, each over the same seeds, on the right vehicle's section.
+        if name == "sweep-waypoints3d-quad.toml" || name == "sweep-waypoints3d-tailsitter.toml" {
+            // The rotor studies: both rotor models, each over the same seeds, on the right vehicle's section.
             let response = |r: &sweep::RunSpec| {
                 if name.contains("tailsitter") {
                     r.config.tailsitter.rotor_response
