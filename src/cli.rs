@@ -42,6 +42,10 @@ pub enum Command {
     Bench(BenchArgs),
     /// Run a grid of configs × settings × seeds in parallel and summarise it.
     Sweep(SweepArgs),
+    /// Diagnose a quadrotor policy's flights: one CSV row per held-out episode (outcome, when
+    /// it reached the last leg, distances to the last waypoint, closest obstacle approach,
+    /// final speed and position).
+    Probe(ProbeArgs),
     /// Reproduce the Monte Carlo study of "Using Monte-Carlo Reinforcement Learning to Train a Drone
     /// Simulation within a 2D PyGame Environment" on targets2d (Figures 1 and 2, with a summary).
     McStudy(McStudyArgs),
@@ -141,6 +145,19 @@ pub struct ExportArgs {
     /// Write flightschool_policy.h and flightschool_policy.c (C99, no malloc) into this folder.
     #[arg(long = "c", value_name = "DIR")]
     pub c: Option<PathBuf>,
+}
+
+/// Arguments of `probe`.
+#[derive(Debug, clap::Args)]
+pub struct ProbeArgs {
+    /// The checkpoint (a hover3d, navigate3d or mission3d policy).
+    pub checkpoint: PathBuf,
+    /// Episodes to fly.
+    #[arg(long, default_value_t = 200)]
+    pub episodes: u64,
+    /// Seed of the held-out episodes (the same episodes as `eval --seed`).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
 }
 
 /// Arguments of `mc-study`.
@@ -299,6 +316,12 @@ pub fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::McStudy(args) => run_mc_study(args),
+        Command::Probe(args) => crate::probe::run(
+            &args.checkpoint,
+            args.episodes,
+            args.seed,
+            &mut std::io::stdout().lock(),
+        ),
     }
 }
 

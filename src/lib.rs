@@ -13,6 +13,7 @@ pub mod eval;
 pub mod export;
 pub mod metrics;
 pub mod policy;
+pub mod probe;
 pub mod progress;
 pub mod run_dir;
 pub mod snapshot;

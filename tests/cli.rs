@@ -476,3 +476,41 @@ fn a_closed_pipe_ends_the_command_quietly() {
         out.status
     );
 }
+
+#[test]
+fn probe_writes_one_row_per_episode_and_refuses_other_worlds() {
+    let dir = scratch("probe");
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/hover3d-ppo.toml");
+    let out = bin()
+        .args(["train", "--quiet", "--total-steps", "2048", "--run-dir"])
+        .arg(&dir)
+        .arg("--config")
+        .arg(&config)
+        .args([
+            "--set",
+            "train.eval_episodes=2",
+            "--set",
+            "train.eval_every=0",
+        ])
+        .output()
+        .unwrap();
+    assert_ok(&out);
+    let out = bin()
+        .arg("probe")
+        .arg(dir.join("final.safetensors"))
+        .args(["--episodes", "3"])
+        .output()
+        .unwrap();
+    assert_ok(&out);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 4, "{text}");
+    assert_eq!(lines[0], flightschool::probe::HEADER);
+    assert!(lines[1].starts_with("0,"), "{text}");
+    let out = bin()
+        .arg("probe")
+        .arg(run_dir().join("final.safetensors"))
+        .output()
+        .unwrap();
+    assert_one_clear_line(&out, &["probe flies the quadrotor worlds", "landing2d"]);
+}
