@@ -2,29 +2,19 @@
 //! (truncated, reshaped, foreign, missing checkpoints; typo'd keys and out-of-range values)
 //! answered with one clear line and a non-zero exit, never a panic.
 
+mod cli_support;
+use cli_support::{assert_ok, assert_one_clear_line, bin};
+
 use flightschool::checkpoint::{read, write_atomic, POLICY_FORMAT};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_flightschool"))
-}
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("flightschool-cli-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
-}
-
-/// Asserts a successful run, showing its stderr otherwise.
-fn assert_ok(out: &Output) {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
 }
 
 /// Trains two PPO updates (4096 env steps) into `dir` with `extra` arguments; asserts success.
@@ -46,21 +36,6 @@ fn run_dir() -> &'static Path {
         train_tiny(&dir, &["--set", "train.eval_episodes=8"]);
         dir
     })
-}
-
-/// Asserts a failed run with exactly one line on stderr containing every `needle`.
-fn assert_one_clear_line(out: &Output, needles: &[&str]) {
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !out.status.success(),
-        "expected failure, got success: {stderr}"
-    );
-    assert!(!stderr.contains("panicked"), "panic: {stderr}");
-    assert!(!stderr.contains("backtrace"), "backtrace: {stderr}");
-    assert_eq!(stderr.trim_end().lines().count(), 1, "one line: {stderr}");
-    for n in needles {
-        assert!(stderr.contains(n), "`{n}` missing from: {stderr}");
-    }
 }
 
 #[test]

@@ -2,6 +2,9 @@
 //! their own config, and configs whose buffers would not fit in memory or pass a sane bound.
 //! Each is answered with one clear line and a non-zero exit, never a panic.
 
+mod cli_support;
+use cli_support::{assert_ok, assert_one_clear_line, bin};
+
 use candle_core::{Device, Tensor};
 use flightschool::checkpoint::{read_unchecked, save_policy, write_atomic, POLICY_FORMAT};
 use flightschool::config::Config;
@@ -10,13 +13,9 @@ use flightschool::worlds::{make_world, VecEnv};
 use rand::SeedableRng;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_flightschool"))
-}
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!(
@@ -85,21 +84,6 @@ fn run_on(args: &[&str], path: &Path) -> Output {
     bin().args(args).arg(path).output().unwrap()
 }
 
-/// Asserts a failed run with exactly one line on stderr containing every `needle`.
-fn assert_one_clear_line(out: &Output, needles: &[&str]) {
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !out.status.success(),
-        "expected failure, got success: {stderr}"
-    );
-    assert!(!stderr.contains("panicked"), "panic: {stderr}");
-    assert!(!stderr.contains("backtrace"), "backtrace: {stderr}");
-    assert_eq!(stderr.trim_end().lines().count(), 1, "one line: {stderr}");
-    for n in needles {
-        assert!(stderr.contains(n), "`{n}` missing from: {stderr}");
-    }
-}
-
 /// `eval` and `inspect` (which still prints the file first) both refuse `path` with one line
 /// holding every needle (and the file's name).
 fn refused_by_eval_and_inspect(path: &Path, needles: &[&str]) {
@@ -116,18 +100,8 @@ fn refused_by_eval_and_inspect(path: &Path, needles: &[&str]) {
 #[test]
 fn a_good_checkpoint_loads_everywhere() {
     let path = good_checkpoint();
-    let out = run_on(&["eval", "--episodes", "2"], path);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let out = run_on(&["inspect"], path);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&run_on(&["eval", "--episodes", "2"], path));
+    assert_ok(&run_on(&["inspect"], path));
 }
 
 #[test]

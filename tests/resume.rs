@@ -4,18 +4,17 @@
 //! loadable; a diverging run stops with one line and leaves its last good state; states of
 //! another run or version are refused.
 
+mod cli_support;
+use cli_support::{assert_ok, assert_one_clear_line, bin};
+
 use flightschool::checkpoint::read;
 use flightschool::checkpoint::POLICY_FORMAT;
 use flightschool::snapshot::Snapshot;
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output};
+use std::process::{Child, Command};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_flightschool"))
-}
 
 fn scratch(name: &str) -> PathBuf {
     let dir =
@@ -49,14 +48,6 @@ fn resume_cmd(dir: &Path) -> Command {
     let mut cmd = bin();
     cmd.args(["train", "--quiet", "--resume"]).arg(dir);
     cmd
-}
-
-fn assert_ok(out: &Output) {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
 }
 
 /// The uninterrupted run (trained once for all tests).
@@ -275,13 +266,9 @@ fn diverge(dir: &Path, extra: &[&str], env: Option<&str>) -> String {
         cmd.env("FLIGHTSCHOOL_FAULT", fault);
     }
     let out = cmd.output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(!out.status.success(), "the run should have diverged");
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    assert_eq!(stderr.trim_end().lines().count(), 1, "one line: {stderr}");
-    assert!(stderr.contains("training stopped"), "{stderr}");
+    assert_one_clear_line(&out, &["training stopped"]);
     assert!(!dir.join("final.safetensors").exists());
-    stderr
+    String::from_utf8_lossy(&out.stderr).to_string()
 }
 
 #[test]
