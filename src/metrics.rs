@@ -322,7 +322,7 @@ impl EpisodeWindow {
 
 /// Reads a run's `metrics.csv` back with every column the learning curves draw: the statistics,
 /// timings, held-out success and the reward terms of `names` (a resumed run plots its whole
-/// history from it).
+/// history from it). Missing or empty cells read as 0 (held-out success as none).
 pub fn read_metrics_with_terms(
     path: &Path,
     names: &'static [&'static str],
@@ -333,77 +333,50 @@ pub fn read_metrics_with_terms(
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name);
     let term_cols: Vec<Option<usize>> = term_columns(names).iter().map(|c| col(c)).collect();
-    let mut rows = read_metrics(path)?;
-    for (row, line) in rows.iter_mut().zip(lines) {
+    let mut rows = Vec::new();
+    for line in lines {
         let f: Vec<&str> = line.split(',').collect();
-        let get = |name: &str| {
-            col(name)
-                .and_then(|i| f.get(i))
-                .and_then(|v| v.parse::<f32>().ok())
-        };
-        let st = &mut row.stats;
-        st.value_loss = get("value_loss").unwrap_or(0.0);
-        st.approx_kl = get("approx_kl").unwrap_or(0.0);
-        st.clip_fraction = get("clip_fraction").unwrap_or(0.0);
-        st.explained_variance = get("explained_variance").unwrap_or(0.0);
-        st.learning_rate = get("learning_rate").unwrap_or(0.0);
-        st.grad_norm = get("grad_norm").unwrap_or(0.0);
-        row.steps_per_second = get("steps_per_second").unwrap_or(0.0);
-        row.wall_s = get("wall_s").unwrap_or(0.0);
-        row.eval_success_rate = get("eval_success_rate");
+        let cell = |i: Option<usize>| i.and_then(|i| f.get(i)).and_then(|v| v.parse::<f64>().ok());
+        let get = |name: &str| cell(col(name));
+        let num = |name: &str| get(name).unwrap_or(0.0) as f32;
         let mut means = [0.0; MAX_REWARD_TERMS];
         let mut any = false;
-        for (m, c) in means.iter_mut().zip(&term_cols) {
-            if let Some(v) = c.and_then(|i| f.get(i)).and_then(|v| v.parse::<f32>().ok()) {
-                *m = v;
+        for (m, &c) in means.iter_mut().zip(&term_cols) {
+            if let Some(v) = cell(c) {
+                *m = v as f32;
                 any = true;
             }
         }
-        row.terms = TermMeans {
-            names,
-            means: any.then_some(means),
-        };
+        rows.push(MetricsRow {
+            env_steps: get("env_steps").unwrap_or(0.0) as u64,
+            episodes: get("episodes").unwrap_or(0.0) as u64,
+            mean_return: num("mean_return"),
+            success_rate: num("success_rate"),
+            mean_length: num("mean_length"),
+            mean_targets: num("mean_targets"),
+            stats: UpdateStats {
+                policy_loss: num("policy_loss"),
+                value_loss: num("value_loss"),
+                entropy: num("entropy"),
+                approx_kl: num("approx_kl"),
+                clip_fraction: num("clip_fraction"),
+                explained_variance: num("explained_variance"),
+                learning_rate: num("learning_rate"),
+                grad_norm: num("grad_norm"),
+            },
+            steps_per_second: num("steps_per_second"),
+            wall_s: num("wall_s"),
+            eval_success_rate: get("eval_success_rate").map(|v| v as f32),
+            terms: TermMeans {
+                names,
+                means: any.then_some(means),
+            },
+        });
     }
     Ok(rows)
 }
 
-/// Reads a run's `metrics.csv` back (the columns the sweep plots).
+/// Reads a run's `metrics.csv` back without its reward terms (what the sweep plots).
 pub fn read_metrics(path: &Path) -> Result<Vec<MetricsRow>> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("{}: cannot read", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name);
-    let (steps, eps, ret, succ) = (
-        col("env_steps"),
-        col("episodes"),
-        col("mean_return"),
-        col("success_rate"),
-    );
-    let (len, targets, entropy, policy_loss) = (
-        col("mean_length"),
-        col("mean_targets"),
-        col("entropy"),
-        col("policy_loss"),
-    );
-    let mut rows = Vec::new();
-    for line in lines {
-        let f: Vec<&str> = line.split(',').collect();
-        let get = |i: Option<usize>| i.and_then(|i| f.get(i)).and_then(|v| v.parse::<f64>().ok());
-        rows.push(MetricsRow {
-            env_steps: get(steps).unwrap_or(0.0) as u64,
-            episodes: get(eps).unwrap_or(0.0) as u64,
-            mean_return: get(ret).unwrap_or(0.0) as f32,
-            success_rate: get(succ).unwrap_or(0.0) as f32,
-            mean_length: get(len).unwrap_or(0.0) as f32,
-            mean_targets: get(targets).unwrap_or(0.0) as f32,
-            stats: UpdateStats {
-                entropy: get(entropy).unwrap_or(0.0) as f32,
-                policy_loss: get(policy_loss).unwrap_or(0.0) as f32,
-                ..Default::default()
-            },
-            ..MetricsRow::default()
-        });
-    }
-    Ok(rows)
+    read_metrics_with_terms(path, &[])
 }

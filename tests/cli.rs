@@ -11,10 +11,7 @@ use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("flightschool-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    cli_support::scratch("cli", name)
 }
 
 /// Trains two PPO updates (4096 env steps) into `dir` with `extra` arguments; asserts success.

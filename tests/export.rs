@@ -4,6 +4,9 @@
 //! structure match the policy itself; bad input gets one clear line. (The ONNX model is run by
 //! Python's onnxruntime in `tests/export_check.py`, in CI.)
 
+mod cli_support;
+use cli_support::bin;
+
 use flightschool::checkpoint::{read, save_policy, POLICY_FORMAT};
 use flightschool::config::Config;
 use flightschool::export::{self, c, PolicyGraph};
@@ -19,11 +22,7 @@ use std::process::Command;
 const TOL: f32 = 1e-5;
 
 fn scratch(name: &str) -> PathBuf {
-    let dir =
-        std::env::temp_dir().join(format!("flightschool-export-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    cli_support::scratch("export", name)
 }
 
 /// The policy kinds: (label, shipped config, extra overrides).
@@ -317,10 +316,6 @@ fn the_onnx_model_has_opset_13_a_dynamic_batch_and_the_checkpoint_weights() {
         }
         let _ = std::fs::remove_dir_all(&dir);
     }
-}
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_flightschool"))
 }
 
 #[test]

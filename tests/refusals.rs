@@ -18,13 +18,7 @@ use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!(
-        "flightschool-refusals-{}-{name}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    cli_support::scratch("refusals", name)
 }
 
 /// A freshly built (untrained) default policy saved as a checkpoint, once.

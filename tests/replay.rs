@@ -3,21 +3,16 @@
 //! reward-term breakdown of training (metrics.csv columns, the curves.svg panel). The page's
 //! behaviour in a real browser is checked by `tests/replay/check.py` (CI).
 
+mod cli_support;
+use cli_support::bin;
+
 use base64::Engine;
 use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_flightschool"))
-}
+use std::process::Output;
 
 fn scratch(name: &str) -> PathBuf {
-    let dir =
-        std::env::temp_dir().join(format!("flightschool-replay-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    cli_support::scratch("replay", name)
 }
 
 fn assert_ok(out: &Output) {

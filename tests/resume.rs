@@ -17,10 +17,7 @@ use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 fn scratch(name: &str) -> PathBuf {
-    let dir =
-        std::env::temp_dir().join(format!("flightschool-resume-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+    cli_support::scratch("resume", name)
 }
 
 /// The short run every test here trains: the default PPO, 100 updates, a state every 3 updates,

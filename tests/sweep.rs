@@ -1,16 +1,14 @@
 //! `sweep`: grid expansion, sharding, resume, merging shards, summary statistics, bad files.
 
+mod cli_support;
+
 use flightschool::sweep::{self, mean_std_ci, parse_shard, shard, SweepOptions};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn scratch(name: &str) -> PathBuf {
-    let dir =
-        std::env::temp_dir().join(format!("flightschool-sweep-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    cli_support::scratch("sweep", name)
 }
 
 /// A sweep file beside copies of two shipped configs, with tiny runs.

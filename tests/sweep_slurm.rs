@@ -1,15 +1,13 @@
 //! `sweep` on Slurm without a cluster: the generated sbatch script, and array tasks taking their
 //! shard from the environment Slurm sets (tests/slurm/run.sh runs both on a real Slurm).
 
+mod cli_support;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn scratch(name: &str) -> PathBuf {
-    let dir =
-        std::env::temp_dir().join(format!("flightschool-slurm-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    cli_support::scratch("slurm", name)
 }
 
 /// Two configs × two seeds of tiny runs (grid indices 0..4: ppo s1, ppo s2, a2c s1, a2c s2).

@@ -2,6 +2,7 @@
 //! statistics — saved into and restored from a [`Snapshot`] (checkpoints round the
 //! normaliser to f32; a resumed run needs it exact).
 
+use super::fused::kernels::with_f32;
 use super::ActorCritic;
 use crate::snapshot::Snapshot;
 use anyhow::{Context, Result};
@@ -44,8 +45,10 @@ impl ActorCritic {
     /// the number of bad values); `None` when every parameter is finite.
     pub fn first_non_finite_var(&self) -> Result<Option<(usize, usize)>> {
         for (i, var) in self.vars().iter().enumerate() {
-            let values: Vec<f32> = var.as_tensor().flatten_all()?.to_vec1()?;
-            let bad = values.iter().filter(|v| !v.is_finite()).count();
+            // Read in place: this runs after every update.
+            let bad = with_f32(var.as_tensor(), "finite-check", |v| {
+                v.iter().filter(|x| !x.is_finite()).count()
+            })?;
             if bad > 0 {
                 return Ok(Some((i, bad)));
             }

@@ -1,6 +1,20 @@
-//! Helpers of the tests that run the built `flightschool` binary (cli, refusals, resume).
+//! Helpers of the tests that run the built `flightschool` binary or need a scratch folder.
+// Each test file is its own crate and uses a part of these.
+#![allow(dead_code)]
 
+use std::path::PathBuf;
 use std::process::{Command, Output};
+
+/// An empty folder `flightschool-<suite>-<pid>-<name>` under the system's temporary folder.
+pub fn scratch(suite: &str, name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!(
+        "flightschool-{suite}-{}-{name}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
 
 /// The built binary, ready for arguments.
 pub fn bin() -> Command {
