@@ -3,6 +3,7 @@
 
 use crate::algos::{make_algorithm, Profile};
 use crate::config::Config;
+use crate::parallel::Lanes;
 use crate::train::build;
 use crate::worlds::{make_world, ActionSpace, VecEnv};
 use anyhow::Result;
@@ -42,11 +43,7 @@ pub fn world_throughput(config: &Config, num_envs: usize, threads: usize, budget
     let worlds = (0..num_envs).map(|_| make_world(config)).collect();
     let mut env = VecEnv::new(worlds, 1);
     if threads > 1 {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("a thread pool");
-        env = env.with_pool(Arc::new(pool));
+        env = env.with_lanes(Arc::new(Lanes::new(threads).expect("helper threads")));
     }
     let space = env.action_space().clone();
     let mut rng = ChaCha8Rng::seed_from_u64(2);

@@ -12,6 +12,7 @@ pub mod config;
 pub mod eval;
 pub mod export;
 pub mod metrics;
+pub mod parallel;
 pub mod policy;
 pub mod probe;
 pub mod progress;

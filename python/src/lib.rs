@@ -5,6 +5,7 @@
 
 use flightschool::checkpoint::load_policy;
 use flightschool::config::Config;
+use flightschool::parallel::Lanes;
 use flightschool::policy::ActorCritic;
 use flightschool::worlds::{make_world, ActionSpace, Outcome, VecEnv, World};
 use pyo3::buffer::PyBuffer;
@@ -244,7 +245,7 @@ impl SingleWorld {
 struct VecWorld {
     config: Config,
     num_envs: usize,
-    pool: Option<Arc<rayon::ThreadPool>>,
+    pool: Option<Arc<Lanes>>,
     env: Mutex<VecEnv>,
 }
 
@@ -256,7 +257,7 @@ impl VecWorld {
             .collect();
         let env = VecEnv::new(worlds, seed);
         match &self.pool {
-            Some(pool) => env.with_pool(pool.clone()),
+            Some(pool) => env.with_lanes(pool.clone()),
             None => env,
         }
     }
@@ -285,18 +286,15 @@ impl VecWorld {
         }
         let config = resolve_config(env, config, config_text, overrides, evaluation)?;
         let pool = if threads > 1 {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .map_err(|e| PyRuntimeError::new_err(format!("cannot start threads: {e}")))?;
-            Some(Arc::new(pool))
+            let lanes = Lanes::new(threads).map_err(PyRuntimeError::new_err)?;
+            Some(Arc::new(lanes))
         } else {
             None
         };
         let worlds = (0..num_envs).map(|_| make_world(&config)).collect();
         let mut env = VecEnv::new(worlds, rand::random());
         if let Some(p) = &pool {
-            env = env.with_pool(p.clone());
+            env = env.with_lanes(p.clone());
         }
         Ok(VecWorld {
             config,

@@ -3,6 +3,7 @@
 
 use super::fused_optim::FusedOptimizer;
 use super::Profile;
+use crate::parallel::Lanes;
 use crate::snapshot::Snapshot;
 use candle_core::backprop::GradStore;
 use candle_core::{Result, Tensor, Var};
@@ -181,31 +182,29 @@ pub fn clip_grad_norm(grads: &mut GradStore, vars: &[Var], max_norm: f32) -> Res
     Ok(norm)
 }
 
-/// Data-parallel gradients of one minibatch of `len` samples: splits `0..len` into one
-/// contiguous slice per thread of `pool` (one slice without a pool), runs `f` on each slice on
-/// the pool's long-lived threads, and merges the slices' gradients of `vars` into their
-/// size-weighted mean — the minibatch's gradient, up to the order of float sums. With one slice
-/// the gradient is `f`'s own, untouched. Returns the merged gradients and each slice's (size,
-/// what `f` measured besides), in order.
+/// Data-parallel gradients of one minibatch of `len` samples: splits `0..len` into `shards`
+/// contiguous slices, runs `f` on each across `lanes`, and merges the slices' gradients of
+/// `vars` into their size-weighted mean — the minibatch's gradient, up to the order of float
+/// sums. The split depends on `shards` alone, so a run is the same on any number of threads.
+/// With one slice the gradient is `f`'s own, untouched. Returns the merged gradients and each
+/// slice's (size, what `f` measured besides), in order.
 pub fn data_parallel_grads<T: Send>(
     len: usize,
-    pool: Option<&rayon::ThreadPool>,
+    shards: usize,
+    lanes: &Lanes,
     vars: &[Var],
     f: impl Fn(Range<usize>) -> Result<(GradStore, T)> + Sync,
 ) -> Result<(GradStore, Vec<(usize, T)>)> {
-    use rayon::prelude::*;
-    let threads = pool.map_or(1, |p| p.current_num_threads());
-    let parts = threads.clamp(1, len.max(1));
+    let parts = shards.clamp(1, len.max(1));
     let size = len.div_ceil(parts).max(1);
     let slices: Vec<Range<usize>> = (0..len)
         .step_by(size)
         .map(|a| a..(a + size).min(len))
         .collect();
-    let results: Vec<Result<(GradStore, T)>> = match pool {
-        Some(pool) if slices.len() > 1 => {
-            pool.install(|| slices.par_iter().map(|r| f(r.clone())).collect())
-        }
-        _ => vec![f(0..len)],
+    let results: Vec<Result<(GradStore, T)>> = if slices.len() > 1 {
+        lanes.map(slices.len(), |k| f(slices[k].clone()))
+    } else {
+        vec![f(0..len)]
     };
     let mut parts = results.into_iter().collect::<Result<Vec<_>>>()?.into_iter();
     let sizes: Vec<usize> = slices.iter().map(|r| r.len()).collect();

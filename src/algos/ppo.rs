@@ -5,6 +5,7 @@ use super::optim::{data_parallel_grads, Optim};
 use super::rollout::{gather_rows, pick_rows, Rollout};
 use super::{explained_variance, Algorithm, Profile, Update, UpdateStats};
 use crate::config::{Config, PpoConfig};
+use crate::parallel::Lanes;
 use crate::policy::{ActorCritic, LossData, LossSpec, Surrogate, ValueTerm};
 use crate::snapshot::Snapshot;
 use crate::worlds::VecEnv;
@@ -12,13 +13,12 @@ use candle_core::backprop::GradStore;
 use candle_core::Result;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// The PPO learner: its hyperparameters, optimiser and rollout buffer.
 pub struct Ppo {
     cfg: PpoConfig,
-    /// Long-lived threads for the data-parallel minibatch gradients (`train.threads` > 1).
-    pool: Option<rayon::ThreadPool>,
     state: OnPolicy,
     /// Largest |ratio − 1| on the first minibatch of the first epoch of the latest update
     /// (0 up to float rounding: the policy has not moved yet). Unit tests only.
@@ -50,6 +50,11 @@ impl LossTerms {
         }
     }
 }
+
+/// Each minibatch's gradient is computed as this many equal slices, merged: on two threads the
+/// slices run side by side, and because the split never depends on the number of threads, a run
+/// is the same on one thread as on two.
+pub const GRADIENT_SHARDS: usize = 2;
 
 /// What one slice of a minibatch measured besides its gradients.
 struct SliceStats {
@@ -113,27 +118,20 @@ fn entropy_weight(c: &PpoConfig, progress: f64) -> f32 {
     }
 }
 
-/// [`super::REGISTRY`]'s builder: `[ppo]` of `config`, `train.threads` gradient threads, over
-/// `env.num_envs` worlds.
+/// [`super::REGISTRY`]'s builder: `[ppo]` of `config`, over `env.num_envs` worlds.
 pub fn build(config: &Config, policy: &ActorCritic) -> Result<Box<dyn Algorithm>> {
     Ok(Box::new(Ppo::new(
         config.ppo.clone(),
         policy,
-        config.train.threads,
         config.env.num_envs,
     )?))
 }
 
 impl Ppo {
-    /// A learner with Adam (ε from the config, no weight decay) over all of `policy`'s variables.
-    /// `threads` computes each minibatch's gradient data-parallel on that many threads;
-    /// `num_envs` is the number of worlds it will collect from.
-    pub fn new(
-        cfg: PpoConfig,
-        policy: &ActorCritic,
-        threads: usize,
-        num_envs: usize,
-    ) -> Result<Ppo> {
+    /// A learner with Adam (ε from the config, no weight decay) over all of `policy`'s variables,
+    /// for `num_envs` worlds. Its minibatch gradients run on the threads of the worlds it is
+    /// given ([`VecEnv::lanes`]).
+    pub fn new(cfg: PpoConfig, policy: &ActorCritic, num_envs: usize) -> Result<Ppo> {
         let optim = Optim::adam(
             policy.vars(),
             cfg.learning_rate,
@@ -142,20 +140,7 @@ impl Ppo {
             policy.fused,
         )?;
         let state = OnPolicy::new(optim, cfg.normalize_rewards, num_envs);
-        let pool = if threads > 1 {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .thread_name(|i| format!("flightschool-grad-{i}"))
-                .build()
-                .map_err(|e| {
-                    candle_core::Error::Msg(format!("cannot start {threads} gradient threads: {e}"))
-                })?;
-            Some(pool)
-        } else {
-            None
-        };
         Ok(Ppo {
-            pool,
             cfg,
             state,
             #[cfg(test)]
@@ -181,6 +166,7 @@ impl Algorithm for Ppo {
             gae_lambda: c.gae_lambda,
         };
         let (lr, episodes) = self.state.collect(&collect, env, policy, rng, progress)?;
+        let lanes: Arc<Lanes> = env.lanes().clone();
         let ent_coef = entropy_weight(c, progress);
         let r = &self.state.rollout;
         let batch = r.len();
@@ -200,13 +186,18 @@ impl Algorithm for Ppo {
                 if c.normalize_advantages {
                     super::normalize(&mut adv);
                 }
-                // `train.threads` slices of the minibatch, their gradients merged (see optim).
+                // Fixed slices of the minibatch, their gradients merged (see optim).
                 let (mut grads, parts) =
-                    data_parallel_grads(mb.len(), self.pool.as_ref(), &vars, |s| {
+                    data_parallel_grads(mb.len(), GRADIENT_SHARDS, &lanes, &vars, |s| {
                         slice_grads(policy, r, c, ent_coef, &mb[s.clone()], &adv[s])
                     })?;
                 let n = mb.len() as f32;
-                let forward_time = parts[0].1.forward_time;
+                // Slices run side by side on several lanes, one after another on one.
+                let forward_time = if lanes.threads() > 1 {
+                    parts[0].1.forward_time
+                } else {
+                    parts.iter().map(|(_, p)| p.forward_time).sum()
+                };
                 self.state.loss_forward += forward_time;
                 self.state.optim.profile.backward += t_loss.elapsed().saturating_sub(forward_time);
                 let mut stats = LossTerms::default();
@@ -314,10 +305,11 @@ mod tests {
         let worlds = (0..config.env.num_envs)
             .map(|_| make_world(&config))
             .collect();
-        let mut env = VecEnv::new(worlds, rng.random());
+        let lanes = std::sync::Arc::new(crate::parallel::Lanes::new(2).unwrap());
+        let mut env = VecEnv::new(worlds, rng.random()).with_lanes(lanes);
         let mut policy =
             ActorCritic::new(&config.policy, env.obs_dim(), env.action_space(), &mut rng).unwrap();
-        let mut ppo = Ppo::new(config.ppo.clone(), &policy, 2, config.env.num_envs).unwrap();
+        let mut ppo = Ppo::new(config.ppo.clone(), &policy, config.env.num_envs).unwrap();
         for _ in 0..3 {
             let update = ppo.update(&mut env, &mut policy, &mut rng, 0.0).unwrap();
             assert_eq!(update.env_steps, 128);
@@ -328,5 +320,33 @@ mod tests {
             );
             assert!(update.stats.approx_kl >= 0.0);
         }
+    }
+
+    #[test]
+    fn a_run_is_the_same_bit_for_bit_on_one_two_and_three_threads() {
+        let run = |threads: usize| -> Vec<Vec<f32>> {
+            let mut config = Config::default();
+            config.env.num_envs = 4;
+            config.ppo.n_steps = 64;
+            config.ppo.minibatch_size = 64;
+            config.ppo.epochs = 2;
+            config.train.threads = threads;
+            let (mut policy, mut env, mut rng) = crate::train::build(&config).unwrap();
+            let mut ppo = Ppo::new(config.ppo.clone(), &policy, config.env.num_envs).unwrap();
+            for u in 0..3 {
+                ppo.update(&mut env, &mut policy, &mut rng, u as f64 / 3.0)
+                    .unwrap();
+            }
+            let mut out: Vec<Vec<f32>> = policy
+                .vars()
+                .iter()
+                .map(|v| v.as_tensor().flatten_all().unwrap().to_vec1().unwrap())
+                .collect();
+            out.push(env.obs.clone());
+            out
+        };
+        let one = run(1);
+        assert_eq!(one, run(2));
+        assert_eq!(one, run(3));
     }
 }

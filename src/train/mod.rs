@@ -8,6 +8,7 @@ use crate::checkpoint::{load_policy, save_policy};
 use crate::config::Config;
 use crate::eval::{evaluate, EvalOptions};
 use crate::metrics::{read_metrics_with_terms, CsvLog, MetricsRow, UpdateStats};
+use crate::parallel::Lanes;
 use crate::policy::ActorCritic;
 use crate::worlds::{make_world, VecEnv};
 use anyhow::{bail, Context, Result};
@@ -15,6 +16,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
 use std::sync::atomic::Ordering;
+use std::sync::Arc;
 use std::time::Instant;
 
 pub mod state;
@@ -22,13 +24,15 @@ use state::{LoopState, RunParts, STATE_FILE};
 
 pub use crate::run_dir::{default_run_dir, prepare_run_dir, TrainOptions, TrainReport};
 
-/// Builds the seeded policy and vectorised world of a run.
+/// Builds the seeded policy and vectorised world of a run; the worlds step, and the gradients
+/// are computed, on `train.threads` threads.
 pub fn build(config: &Config) -> Result<(ActorCritic, VecEnv, ChaCha8Rng)> {
     let mut rng = ChaCha8Rng::seed_from_u64(config.train.seed);
     let worlds: Vec<_> = (0..config.env.num_envs)
         .map(|_| make_world(config))
         .collect();
-    let env = VecEnv::new(worlds, rng.random());
+    let lanes = Lanes::new(config.train.threads).map_err(anyhow::Error::msg)?;
+    let env = VecEnv::new(worlds, rng.random()).with_lanes(Arc::new(lanes));
     let mut policy = ActorCritic::new(&config.policy, env.obs_dim(), env.action_space(), &mut rng)?;
     policy.fused = config.train.fused;
     Ok((policy, env, rng))

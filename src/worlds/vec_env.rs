@@ -9,10 +9,10 @@
 //! the same whether the worlds step on one thread or many.
 
 use super::{ActionSpace, Info, Outcome, Step, World, MAX_REWARD_TERMS};
+use crate::parallel::Lanes;
 use crate::snapshot::Snapshot;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use std::sync::Arc;
 
 /// One world's share of a vectorised step: the world, its observation row, its step result
@@ -71,7 +71,7 @@ pub struct VecEnv {
     term_sums: Vec<[f32; MAX_REWARD_TERMS]>,
     finished: Vec<EpisodeRecord>,
     rng: ChaCha8Rng,
-    pool: Option<Arc<rayon::ThreadPool>>,
+    lanes: Arc<Lanes>,
     /// Each world's episode in progress as its reset seed and the actions taken since: enough to
     /// rebuild the world exactly (worlds are deterministic) when a run resumes.
     episode_seeds: Vec<u64>,
@@ -105,7 +105,7 @@ impl VecEnv {
             term_sums: vec![[0.0; MAX_REWARD_TERMS]; n],
             finished: Vec::new(),
             rng: ChaCha8Rng::seed_from_u64(seed),
-            pool: None,
+            lanes: Lanes::single(),
             episode_seeds: vec![0; n],
             episode_actions: vec![Vec::new(); n],
         };
@@ -125,10 +125,16 @@ impl VecEnv {
         self.episode_actions[i].clear();
     }
 
-    /// Steps the worlds on `pool` (in parallel) instead of the calling thread.
-    pub fn with_pool(mut self, pool: Arc<rayon::ThreadPool>) -> VecEnv {
-        self.pool = Some(pool);
+    /// Steps the worlds across `lanes` (in parallel; the result is the same on any number).
+    pub fn with_lanes(mut self, lanes: Arc<Lanes>) -> VecEnv {
+        self.lanes = lanes;
         self
+    }
+
+    /// The threads this vector steps its worlds on, which the algorithms share for their
+    /// gradients.
+    pub fn lanes(&self) -> &Arc<Lanes> {
+        &self.lanes
     }
 
     /// Number of worlds.
@@ -162,27 +168,23 @@ impl VecEnv {
         let d = self.obs_dim;
         let w = self.action_space.width();
         assert_eq!(actions.len(), self.worlds.len() * w, "one action per world");
-        let work = |(((world, obs), step), action): WorkItem<'_>| {
-            *step = world.step(action, obs);
+        let work = |(((world, obs), step), action): &mut WorkItem<'_>| {
+            **step = world.step(action, obs);
         };
-        let worlds = &mut self.worlds;
-        let obs = &mut self.obs;
-        let steps = &mut self.steps;
-        match &self.pool {
-            Some(pool) if worlds.len() > 1 => pool.install(|| {
-                worlds
-                    .par_iter_mut()
-                    .zip(obs.par_chunks_mut(d))
-                    .zip(steps.par_iter_mut())
-                    .zip(actions.par_chunks(w))
-                    .for_each(work)
-            }),
-            _ => worlds
-                .iter_mut()
-                .zip(obs.chunks_mut(d))
-                .zip(steps.iter_mut())
-                .zip(actions.chunks(w))
-                .for_each(work),
+        let parallel = self.lanes.threads() > 1 && self.worlds.len() > 1;
+        let items = self
+            .worlds
+            .iter_mut()
+            .zip(self.obs.chunks_mut(d))
+            .zip(self.steps.iter_mut())
+            .zip(actions.chunks(w));
+        if parallel {
+            let mut items: Vec<WorkItem<'_>> = items.collect();
+            self.lanes.for_each_mut(&mut items, work);
+        } else {
+            for mut item in items {
+                work(&mut item);
+            }
         }
         for i in 0..self.worlds.len() {
             self.episode_actions[i].extend_from_slice(&actions[i * w..(i + 1) * w]);
