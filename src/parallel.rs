@@ -74,7 +74,7 @@ fn helper_loop(shared: &Shared, lane: usize) {
                 break;
             }
             spins = spins.wrapping_add(1);
-            if spins % 256 != 0 || idle_since.elapsed() < SPIN_BEFORE_PARKING {
+            if !spins.is_multiple_of(256) || idle_since.elapsed() < SPIN_BEFORE_PARKING {
                 std::hint::spin_loop();
                 continue;
             }
