@@ -115,9 +115,12 @@ impl Drop for WaitForHelpers<'_> {
 }
 
 impl Lanes {
-    /// `threads` lanes in all (at least 1): the caller and `threads − 1` helper threads.
+    /// `threads` lanes in all (at least 1): the caller and `threads − 1` helper threads, but no
+    /// more lanes than the machine has cores (spinning helpers would take turns with the caller
+    /// on a shared core; the result is the same with fewer lanes, only slower).
     pub fn new(threads: usize) -> Result<Lanes, String> {
-        let n_helpers = threads.max(1) - 1;
+        let cores = thread::available_parallelism().map_or(1, |n| n.get());
+        let n_helpers = threads.clamp(1, cores.max(1)) - 1;
         let shared = Arc::new(Shared {
             generation: AtomicU64::new(0),
             task: UnsafeCell::new(None),

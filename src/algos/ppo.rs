@@ -51,11 +51,6 @@ impl LossTerms {
     }
 }
 
-/// Each minibatch's gradient is computed as this many equal slices, merged: on two threads the
-/// slices run side by side, and because the split never depends on the number of threads, a run
-/// is the same on one thread as on two.
-pub const GRADIENT_SHARDS: usize = 2;
-
 /// What one slice of a minibatch measured besides its gradients.
 struct SliceStats {
     stats: LossTerms,
@@ -186,9 +181,9 @@ impl Algorithm for Ppo {
                 if c.normalize_advantages {
                     super::normalize(&mut adv);
                 }
-                // Fixed slices of the minibatch, their gradients merged (see optim).
+                // `ppo.gradient_shards` slices of the minibatch across the lanes, merged (optim).
                 let (mut grads, parts) =
-                    data_parallel_grads(mb.len(), GRADIENT_SHARDS, &lanes, &vars, |s| {
+                    data_parallel_grads(mb.len(), c.gradient_shards, &lanes, &vars, |s| {
                         slice_grads(policy, r, c, ent_coef, &mb[s.clone()], &adv[s])
                     })?;
                 let n = mb.len() as f32;
@@ -324,13 +319,23 @@ mod tests {
 
     #[test]
     fn a_run_is_the_same_bit_for_bit_on_one_two_and_three_threads() {
-        let run = |threads: usize| -> Vec<Vec<f32>> {
+        for shards in [1, 2, 3] {
+            let one = run_on(1, shards);
+            assert_eq!(one, run_on(2, shards), "{shards} gradient slices");
+            assert_eq!(one, run_on(3, shards), "{shards} gradient slices");
+        }
+    }
+
+    /// Policy variables and observations after three small landing2d updates.
+    fn run_on(threads: usize, shards: usize) -> Vec<Vec<f32>> {
+        {
             let mut config = Config::default();
             config.env.num_envs = 4;
             config.ppo.n_steps = 64;
             config.ppo.minibatch_size = 64;
             config.ppo.epochs = 2;
             config.train.threads = threads;
+            config.ppo.gradient_shards = shards;
             let (mut policy, mut env, mut rng) = crate::train::build(&config).unwrap();
             let mut ppo = Ppo::new(config.ppo.clone(), &policy, config.env.num_envs).unwrap();
             for u in 0..3 {
@@ -344,9 +349,6 @@ mod tests {
                 .collect();
             out.push(env.obs.clone());
             out
-        };
-        let one = run(1);
-        assert_eq!(one, run(2));
-        assert_eq!(one, run(3));
+        }
     }
 }

@@ -13,7 +13,7 @@
 //! | `ppo.epochs` | 1,000 |
 //! | `policy.hidden`, `policy.critic_hidden` | 32 layers of at most 16,384 units |
 //! | `train.eval_episodes` | 1,000,000 |
-//! | `train.threads` | 256 |
+//! | `train.threads`, `ppo.gradient_shards` | 256 |
 //! | `mc.state_clamp` | 1,000 (a 2001 × 2001 × 25 table) |
 //! | the episode's length in control steps (REINFORCE buffers whole episodes) | 1,000,000 |
 //!
@@ -160,6 +160,13 @@ pub(super) fn check_bounds(config: &Config, c: &mut Checker) {
         p.minibatch_size as u64,
         MAX_BATCH as u64,
         "samples",
+    );
+    at_most(
+        c,
+        "ppo.gradient_shards",
+        p.gradient_shards as u64,
+        MAX_THREADS as u64,
+        "slices",
     );
     at_most(
         c,

@@ -23,6 +23,11 @@ pub struct PpoConfig {
     pub epochs: usize,
     /// Samples per minibatch; minibatches cover the whole batch each epoch.
     pub minibatch_size: usize,
+    /// Compute each minibatch's gradient as this many equal slices, merged (their mean). With
+    /// `train.threads = 2` two slices run side by side, which is what makes a second core pay.
+    /// The same gradient up to the order of float sums, so it is part of a run's identity (a
+    /// different run from 1 slice), while `train.threads` is not.
+    pub gradient_shards: usize,
     /// Ratio clip ε.
     pub clip: f32,
     /// Clip the value change to ±this (0 = off).
@@ -55,6 +60,7 @@ impl Default for PpoConfig {
             lr_decay: true,
             epochs: 10,
             minibatch_size: 512,
+            gradient_shards: 1,
             clip: 0.2,
             value_clip: 0.0,
             target_kl: 0.0,
@@ -79,6 +85,7 @@ impl PpoConfig {
         c.positive("ppo.adam_eps", p.adam_eps);
         c.at_least("ppo.epochs", p.epochs, 1);
         c.at_least("ppo.minibatch_size", p.minibatch_size, 1);
+        c.at_least("ppo.gradient_shards", p.gradient_shards, 1);
         c.positive("ppo.clip", p.clip as f64);
         c.non_negative("ppo.value_clip", p.value_clip as f64);
         c.non_negative("ppo.target_kl", p.target_kl as f64);
