@@ -143,8 +143,10 @@ pub fn train_throughput(config: &Config, updates: usize) -> Result<TrainBench> {
 pub struct Variant {
     /// Fused ops (`train.fused`).
     pub fused: bool,
-    /// Gradient threads (`train.threads`).
+    /// Threads (`train.threads`).
     pub threads: usize,
+    /// Slices of each PPO minibatch's gradient (`ppo.gradient_shards`); 0 keeps the config's.
+    pub shards: usize,
 }
 
 impl Variant {
@@ -156,7 +158,10 @@ impl Variant {
         } else {
             "threads"
         };
-        format!("{path}, {} {t}", self.threads)
+        match self.shards {
+            0 => format!("{path}, {} {t}", self.threads),
+            k => format!("{path}, {} {t}, {k} gradient slices", self.threads),
+        }
     }
 
     /// `config` run this way.
@@ -164,6 +169,9 @@ impl Variant {
         let mut c = config.clone();
         c.train.fused = self.fused;
         c.train.threads = self.threads;
+        if self.shards > 0 {
+            c.ppo.gradient_shards = self.shards;
+        }
         c
     }
 }
@@ -171,19 +179,28 @@ impl Variant {
 /// One cell of the side-by-side table: what, how many per second, of what.
 type Cell = (String, f64, &'static str);
 
-/// The variants `bench` compares: fused on one and two threads, and the plain reference.
-pub const VARIANTS: [Variant; 3] = [
+/// The variants `bench` compares: fused on one and two threads (the config's gradient slices,
+/// then two slices side by side, PPO's data-parallel update), and the plain reference.
+pub const VARIANTS: [Variant; 4] = [
     Variant {
         fused: true,
         threads: 1,
+        shards: 0,
     },
     Variant {
         fused: true,
         threads: 2,
+        shards: 0,
+    },
+    Variant {
+        fused: true,
+        threads: 2,
+        shards: 2,
     },
     Variant {
         fused: false,
         threads: 1,
+        shards: 0,
     },
 ];
 
