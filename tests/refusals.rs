@@ -274,6 +274,10 @@ fn a_value_past_a_sane_bound_is_refused() {
             &["ppo.epochs", "5000 is over the limit of 1000"][..],
         ),
         (
+            &["ppo.gradient_shards=1000"],
+            &["ppo.gradient_shards", "1000 is over the limit of 256 slices"],
+        ),
+        (
             &["train.eval_episodes=10000000"],
             &["train.eval_episodes", "limit of 1000000"],
         ),
