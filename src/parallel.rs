@@ -103,8 +103,10 @@ struct WaitForHelpers<'a>(&'a Shared);
 impl Drop for WaitForHelpers<'_> {
     fn drop(&mut self) {
         let start = Instant::now();
+        let mut spins = 0u32;
         while self.0.pending.load(Ordering::Acquire) != 0 {
-            if start.elapsed() < Duration::from_micros(200) {
+            spins = spins.wrapping_add(1);
+            if !spins.is_multiple_of(256) || start.elapsed() < Duration::from_micros(200) {
                 std::hint::spin_loop();
             } else {
                 thread::yield_now();
@@ -202,17 +204,14 @@ impl Lanes {
             return;
         }
         let size = items.len().div_ceil(lanes);
-        let chunks: Vec<ChunkPtr<T>> = items
-            .chunks_mut(size)
-            .map(|c| ChunkPtr(c.as_mut_ptr(), c.len()))
-            .collect();
+        let (len, base) = (items.len(), ChunkPtr(items.as_mut_ptr()));
         self.broadcast(&|lane| {
-            if let Some(&ChunkPtr(ptr, len)) = chunks.get(lane) {
-                // SAFETY: the chunks are disjoint pieces of `items`, each taken by one lane, and
-                // `items` is borrowed mutably until `broadcast` returns.
-                let chunk = unsafe { std::slice::from_raw_parts_mut(ptr, len) };
-                chunk.iter_mut().for_each(&f);
-            }
+            let start = (lane * size).min(len);
+            let end = (start + size).min(len);
+            // SAFETY: lane k takes items[k·size .. (k+1)·size], disjoint from every other
+            // lane's, and `items` is borrowed mutably until `broadcast` returns.
+            let chunk = unsafe { std::slice::from_raw_parts_mut(base.at(start), end - start) };
+            chunk.iter_mut().for_each(&f);
         });
     }
 
@@ -230,8 +229,15 @@ impl Lanes {
     }
 }
 
-/// One lane's chunk of a slice.
-struct ChunkPtr<T>(*mut T, usize);
+/// The first item of a slice the lanes share out (see `for_each_mut`).
+struct ChunkPtr<T>(*mut T);
+
+impl<T> ChunkPtr<T> {
+    /// The item at `offset` (through a method, so closures capture the whole `Sync` wrapper).
+    fn at(&self, offset: usize) -> *mut T {
+        self.0.wrapping_add(offset)
+    }
+}
 
 impl<T> Clone for ChunkPtr<T> {
     fn clone(&self) -> Self {
@@ -239,7 +245,8 @@ impl<T> Clone for ChunkPtr<T> {
     }
 }
 impl<T> Copy for ChunkPtr<T> {}
-// SAFETY: a chunk is handed to exactly one lane (see `for_each_mut`), and `T: Send`.
+// SAFETY: each lane touches only its own chunk behind the pointer (see `for_each_mut`), and
+// `T: Send`.
 unsafe impl<T: Send> Sync for ChunkPtr<T> {}
 unsafe impl<T: Send> Send for ChunkPtr<T> {}
 

@@ -275,7 +275,10 @@ fn a_value_past_a_sane_bound_is_refused() {
         ),
         (
             &["ppo.gradient_shards=1000"],
-            &["ppo.gradient_shards", "1000 is over the limit of 256 slices"],
+            &[
+                "ppo.gradient_shards",
+                "1000 is over the limit of 256 slices",
+            ],
         ),
         (
             &["train.eval_episodes=10000000"],

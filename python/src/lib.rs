@@ -245,7 +245,7 @@ impl SingleWorld {
 struct VecWorld {
     config: Config,
     num_envs: usize,
-    pool: Option<Arc<Lanes>>,
+    lanes: Option<Arc<Lanes>>,
     env: Mutex<VecEnv>,
 }
 
@@ -256,8 +256,8 @@ impl VecWorld {
             .map(|_| make_world(&self.config))
             .collect();
         let env = VecEnv::new(worlds, seed);
-        match &self.pool {
-            Some(pool) => env.with_lanes(pool.clone()),
+        match &self.lanes {
+            Some(lanes) => env.with_lanes(lanes.clone()),
             None => env,
         }
     }
@@ -285,21 +285,22 @@ impl VecWorld {
             ));
         }
         let config = resolve_config(env, config, config_text, overrides, evaluation)?;
-        let pool = if threads > 1 {
-            let lanes = Lanes::new(threads).map_err(PyRuntimeError::new_err)?;
-            Some(Arc::new(lanes))
+        let lanes = if threads > 1 {
+            Some(Arc::new(
+                Lanes::new(threads).map_err(PyRuntimeError::new_err)?,
+            ))
         } else {
             None
         };
         let worlds = (0..num_envs).map(|_| make_world(&config)).collect();
         let mut env = VecEnv::new(worlds, rand::random());
-        if let Some(p) = &pool {
-            env = env.with_lanes(p.clone());
+        if let Some(l) = &lanes {
+            env = env.with_lanes(l.clone());
         }
         Ok(VecWorld {
             config,
             num_envs,
-            pool,
+            lanes,
             env: Mutex::new(env),
         })
     }

@@ -13,7 +13,6 @@ use candle_core::backprop::GradStore;
 use candle_core::Result;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// The PPO learner: its hyperparameters, optimiser and rollout buffer.
@@ -161,7 +160,7 @@ impl Algorithm for Ppo {
             gae_lambda: c.gae_lambda,
         };
         let (lr, episodes) = self.state.collect(&collect, env, policy, rng, progress)?;
-        let lanes: Arc<Lanes> = env.lanes().clone();
+        let lanes: &Lanes = env.lanes();
         let ent_coef = entropy_weight(c, progress);
         let r = &self.state.rollout;
         let batch = r.len();
@@ -183,7 +182,7 @@ impl Algorithm for Ppo {
                 }
                 // `ppo.gradient_shards` slices of the minibatch across the lanes, merged (optim).
                 let (mut grads, parts) =
-                    data_parallel_grads(mb.len(), c.gradient_shards, &lanes, &vars, |s| {
+                    data_parallel_grads(mb.len(), c.gradient_shards, lanes, &vars, |s| {
                         slice_grads(policy, r, c, ent_coef, &mb[s.clone()], &adv[s])
                     })?;
                 let n = mb.len() as f32;
@@ -328,27 +327,25 @@ mod tests {
 
     /// Policy variables and observations after three small landing2d updates.
     fn run_on(threads: usize, shards: usize) -> Vec<Vec<f32>> {
-        {
-            let mut config = Config::default();
-            config.env.num_envs = 4;
-            config.ppo.n_steps = 64;
-            config.ppo.minibatch_size = 64;
-            config.ppo.epochs = 2;
-            config.train.threads = threads;
-            config.ppo.gradient_shards = shards;
-            let (mut policy, mut env, mut rng) = crate::train::build(&config).unwrap();
-            let mut ppo = Ppo::new(config.ppo.clone(), &policy, config.env.num_envs).unwrap();
-            for u in 0..3 {
-                ppo.update(&mut env, &mut policy, &mut rng, u as f64 / 3.0)
-                    .unwrap();
-            }
-            let mut out: Vec<Vec<f32>> = policy
-                .vars()
-                .iter()
-                .map(|v| v.as_tensor().flatten_all().unwrap().to_vec1().unwrap())
-                .collect();
-            out.push(env.obs.clone());
-            out
+        let mut config = Config::default();
+        config.env.num_envs = 4;
+        config.ppo.n_steps = 64;
+        config.ppo.minibatch_size = 64;
+        config.ppo.epochs = 2;
+        config.train.threads = threads;
+        config.ppo.gradient_shards = shards;
+        let (mut policy, mut env, mut rng) = crate::train::build(&config).unwrap();
+        let mut ppo = Ppo::new(config.ppo.clone(), &policy, config.env.num_envs).unwrap();
+        for u in 0..3 {
+            ppo.update(&mut env, &mut policy, &mut rng, u as f64 / 3.0)
+                .unwrap();
         }
+        let mut out: Vec<Vec<f32>> = policy
+            .vars()
+            .iter()
+            .map(|v| v.as_tensor().flatten_all().unwrap().to_vec1().unwrap())
+            .collect();
+        out.push(env.obs.clone());
+        out
     }
 }

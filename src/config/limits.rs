@@ -39,7 +39,7 @@ pub const MAX_HIDDEN_LAYERS: usize = 32;
 pub const MAX_HIDDEN_WIDTH: usize = 16_384;
 /// Most held-out episodes per evaluation.
 pub const MAX_EVAL_EPISODES: usize = 1_000_000;
-/// Most gradient threads.
+/// Most threads (`train.threads`) and gradient slices (`ppo.gradient_shards`).
 pub const MAX_THREADS: usize = 256;
 /// Largest `mc.state_clamp`.
 pub const MAX_STATE_CLAMP: u32 = 1_000;
