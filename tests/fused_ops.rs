@@ -643,3 +643,58 @@ fn fused_optimisers_step_like_candle_optimisers() {
         }
     }
 }
+
+/// The AVX-512 product gives `gemm`'s bits for every shape and layout the networks use, and for
+/// the edges of the shapes it takes (products it does not take go to `gemm` itself).
+#[test]
+fn the_avx512_product_gives_gemms_bits() {
+    use flightschool::policy::fused::kernels::{gemm_product, matmul, Mat};
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let shapes = [
+        (512, 64, 8),
+        (512, 64, 64),
+        (512, 4, 64),
+        (256, 6, 64),
+        (64, 64, 512),
+        (64, 8, 512),
+        (4, 64, 512),
+        (64, 18, 256),
+        (8, 64, 64),
+        (33, 17, 3),
+        (7, 130, 511),
+        (300, 129, 33),
+        (512, 1, 64),
+        (1, 64, 64),
+        (16, 16, 2),
+        (200, 50, 513),
+    ];
+    for (m, n, k) in shapes {
+        let a = random(&mut rng, m * k, 1.0);
+        let b = random(&mut rng, k * n, 1.0);
+        let start = random(&mut rng, m * n, 1.0);
+        // Row-major and transposed operands: x·Wᵀ, gᵀ·x and g·W as the networks call them.
+        let layouts = [
+            (Mat::rows(&a, k), Mat::rows(&b, n)),
+            (Mat::rows(&a, k), Mat::transposed(&b, k)),
+            (Mat::transposed(&a, m), Mat::rows(&b, n)),
+        ];
+        for (lhs, rhs) in layouts {
+            for accumulate in [false, true] {
+                let mut want = start.clone();
+                gemm_product(m, n, k, &mut want, accumulate, lhs, rhs);
+                let mut got = start.clone();
+                matmul(m, n, k, &mut got, accumulate, lhs, rhs);
+                let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                assert_eq!(
+                    bits(&got),
+                    bits(&want),
+                    "{m}×{n}×{k}, lhs strides {}/{}, rhs strides {}/{}, accumulate {accumulate}",
+                    lhs.rs,
+                    lhs.cs,
+                    rhs.rs,
+                    rhs.cs
+                );
+            }
+        }
+    }
+}

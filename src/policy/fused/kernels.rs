@@ -63,9 +63,20 @@ impl<'a> Mat<'a> {
     }
 }
 
-/// `dst[m × n]` (row-major) ← `lhs[m × k] · rhs[k × n]`, added to `dst` when `accumulate`.
-/// One thread: parallelism comes from splitting minibatches, not from inside a product.
+/// `dst[m × n]` (row-major) ← `lhs[m × k] · rhs[k × n]`, added to `dst` when `accumulate`:
+/// [`super::avx512`] where the CPU has AVX-512 and the product takes `gemm`'s general kernel
+/// (the same bits), `gemm` otherwise. One thread: parallelism comes from splitting minibatches,
+/// not from inside a product.
 pub fn matmul(m: usize, n: usize, k: usize, dst: &mut [f32], accumulate: bool, lhs: Mat, rhs: Mat) {
+    check_operands(m, n, k, dst, lhs, rhs);
+    if m == 0 || n == 0 || k == 0 || !super::avx512::try_product(m, n, k, dst, accumulate, lhs, rhs)
+    {
+        gemm_product(m, n, k, dst, accumulate, lhs, rhs);
+    }
+}
+
+/// Panics unless every element the product names lies inside its slice.
+fn check_operands(m: usize, n: usize, k: usize, dst: &[f32], lhs: Mat, rhs: Mat) {
     assert!(dst.len() >= m * n, "matmul: destination too small");
     let last = |mat: &Mat, r: usize, c: usize| (r.max(1) - 1) * mat.rs + (c.max(1) - 1) * mat.cs;
     assert!(
@@ -76,6 +87,19 @@ pub fn matmul(m: usize, n: usize, k: usize, dst: &mut [f32], accumulate: bool, l
         k == 0 || n == 0 || last(&rhs, k, n) < rhs.data.len(),
         "matmul: rhs too small"
     );
+}
+
+/// [`matmul`] by the `gemm` crate alone (the reference the AVX-512 kernel is tested against).
+pub fn gemm_product(
+    m: usize,
+    n: usize,
+    k: usize,
+    dst: &mut [f32],
+    accumulate: bool,
+    lhs: Mat,
+    rhs: Mat,
+) {
+    check_operands(m, n, k, dst, lhs, rhs);
     if m == 0 || n == 0 {
         return;
     }
@@ -85,7 +109,7 @@ pub fn matmul(m: usize, n: usize, k: usize, dst: &mut [f32], accumulate: bool, l
         }
         return;
     }
-    // SAFETY: the asserts above keep every element the product reads or writes in bounds, and
+    // SAFETY: `check_operands` keeps every element the product reads or writes in bounds, and
     // `dst` does not alias `lhs` or `rhs` (it is borrowed mutably).
     unsafe {
         gemm::gemm(

@@ -3,6 +3,7 @@
 //! graph nodes instead of a hundred. The plain composition of candle ops
 //! ([`super::mlp`], [`super::distributions`]) stays as the reference the tests compare against.
 
+pub mod avx512;
 pub mod kernels;
 pub mod loss;
 pub mod math;
