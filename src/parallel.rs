@@ -11,7 +11,7 @@
 //! a hand-off during training costs well under a microsecond, and they sleep when training pauses
 //! (evaluation, checkpoints) or ends.
 
-use std::cell::UnsafeCell;
+use std::cell::{RefCell, UnsafeCell};
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
@@ -229,6 +229,39 @@ impl Lanes {
     }
 }
 
+thread_local! {
+    /// The lanes that fused ops called on this thread may spread their work over.
+    static OP_LANES: RefCell<Option<Arc<Lanes>>> = const { RefCell::new(None) };
+}
+
+/// While alive, fused network ops called on this thread may spread their work over these lanes
+/// ([`op_lanes`]); dropping it restores what was there before. Ops that do so compute every
+/// element exactly as on one thread, so a run does not change with the number of lanes.
+pub struct OpLanes {
+    previous: Option<Arc<Lanes>>,
+}
+
+impl OpLanes {
+    /// Lets ops on this thread use `lanes` until the returned guard is dropped.
+    pub fn enter(lanes: &Arc<Lanes>) -> OpLanes {
+        let previous = OP_LANES.with(|l| l.replace(Some(lanes.clone())));
+        OpLanes { previous }
+    }
+}
+
+impl Drop for OpLanes {
+    fn drop(&mut self) {
+        let previous = self.previous.take();
+        OP_LANES.with(|l| *l.borrow_mut() = previous);
+    }
+}
+
+/// The lanes ops on this thread may use (see [`OpLanes`]); `None` outside any scope, and on
+/// helper threads.
+pub fn op_lanes() -> Option<Arc<Lanes>> {
+    OP_LANES.with(|l| l.borrow().clone())
+}
+
 /// The first item of a slice the lanes share out (see `for_each_mut`).
 struct ChunkPtr<T>(*mut T);
 
@@ -298,6 +331,26 @@ mod tests {
         });
         assert_eq!(items, vec![1; 8]);
         assert_eq!(count.load(Ordering::SeqCst), 8);
+    }
+
+    #[test]
+    fn op_lanes_are_scoped_to_the_thread_and_the_guard() {
+        let two = std::sync::Arc::new(Lanes::new(2).unwrap());
+        let one = std::sync::Arc::new(Lanes::new(1).unwrap());
+        assert!(super::op_lanes().is_none());
+        {
+            let _outer = super::OpLanes::enter(&two);
+            assert_eq!(super::op_lanes().unwrap().threads(), two.threads());
+            {
+                let _inner = super::OpLanes::enter(&one);
+                assert_eq!(super::op_lanes().unwrap().threads(), 1);
+            }
+            assert_eq!(super::op_lanes().unwrap().threads(), two.threads());
+            // Helper threads see none: their ops run on themselves.
+            let seen = two.map(2, |_| super::op_lanes().is_some());
+            assert_eq!(seen, vec![true, two.threads() == 1]);
+        }
+        assert!(super::op_lanes().is_none());
     }
 
     #[test]

@@ -698,3 +698,48 @@ fn the_avx512_product_gives_gemms_bits() {
         }
     }
 }
+
+/// The policy and value networks as one op, on one lane and side by side on two: the same bits
+/// as the two networks' own ops.
+#[test]
+fn the_twin_op_gives_each_networks_own_bits_on_any_lanes() {
+    use flightschool::parallel::{Lanes, OpLanes};
+    use flightschool::policy::fused::twin::twin_forward;
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let batch = 300;
+    let actor = Arc::new(layout(8, &[64, 64], 4, NetStep::Tanh, false));
+    let critic = Arc::new(layout(8, &[64, 32], 1, NetStep::Relu, false));
+    let pa = Var::from_vec(params(&mut rng, &actor), actor.n_params, &Device::Cpu).unwrap();
+    let pc = Var::from_vec(params(&mut rng, &critic), critic.n_params, &Device::Cpu).unwrap();
+    let x = Tensor::from_vec(random(&mut rng, batch * 8, 1.5), (batch, 8), &Device::Cpu).unwrap();
+    let wa = Tensor::from_vec(random(&mut rng, batch * 4, 1.0), (batch, 4), &Device::Cpu).unwrap();
+    let wc = Tensor::from_vec(random(&mut rng, batch, 1.0), (batch, 1), &Device::Cpu).unwrap();
+    let bits = |t: &Tensor| -> Vec<u32> { vec1(t).iter().map(|f| f.to_bits()).collect() };
+    let run = |twin: bool| {
+        let (head, value) = if twin {
+            twin_forward(&actor, &critic, &x, pa.as_tensor(), pc.as_tensor()).unwrap()
+        } else {
+            (
+                net_forward(&actor, &x, pa.as_tensor()).unwrap(),
+                net_forward(&critic, &x, pc.as_tensor()).unwrap(),
+            )
+        };
+        let loss = ((&head * &wa).unwrap().sum_all().unwrap()
+            + (&value * &wc).unwrap().sum_all().unwrap())
+        .unwrap();
+        let grads = loss.backward().unwrap();
+        [
+            bits(&head.flatten_all().unwrap()),
+            bits(&value.flatten_all().unwrap()),
+            bits(grads.get(pa.as_tensor()).unwrap()),
+            bits(grads.get(pc.as_tensor()).unwrap()),
+        ]
+    };
+    let separate = run(false);
+    assert_eq!(run(true), separate, "one lane");
+    for threads in [2, 3] {
+        let lanes = Arc::new(Lanes::new(threads).unwrap());
+        let _scope = OpLanes::enter(&lanes);
+        assert_eq!(run(true), separate, "{threads} lanes");
+    }
+}

@@ -5,6 +5,7 @@ use super::optim::Optim;
 use super::rollout::gather_rows;
 use super::{explained_variance, Algorithm, Profile, Update, UpdateStats};
 use crate::config::{A2cConfig, Config};
+use crate::parallel::OpLanes;
 use crate::policy::{ActorCritic, LossData, LossSpec, Surrogate, ValueTerm};
 use crate::snapshot::Snapshot;
 use crate::worlds::VecEnv;
@@ -58,6 +59,8 @@ impl Algorithm for A2c {
             gae_lambda: c.gae_lambda,
         };
         let (lr, episodes) = self.state.collect(&collect, env, policy, rng, progress)?;
+        // The policy and value networks' passes run side by side on the run's lanes.
+        let _op_lanes = OpLanes::enter(env.lanes());
         let r = &self.state.rollout;
         let n = r.len();
         let t_loss = std::time::Instant::now();

@@ -5,7 +5,7 @@ use super::optim::{data_parallel_grads, Optim};
 use super::rollout::{gather_rows, pick_rows, Rollout};
 use super::{explained_variance, Algorithm, Profile, Update, UpdateStats};
 use crate::config::{Config, PpoConfig};
-use crate::parallel::Lanes;
+use crate::parallel::{Lanes, OpLanes};
 use crate::policy::{ActorCritic, LossData, LossSpec, Surrogate, ValueTerm};
 use crate::snapshot::Snapshot;
 use crate::worlds::VecEnv;
@@ -161,6 +161,8 @@ impl Algorithm for Ppo {
         };
         let (lr, episodes) = self.state.collect(&collect, env, policy, rng, progress)?;
         let lanes: &Lanes = env.lanes();
+        // With one gradient slice, the policy and value networks' passes run side by side instead.
+        let _op_lanes = OpLanes::enter(env.lanes());
         let ent_coef = entropy_weight(c, progress);
         let r = &self.state.rollout;
         let batch = r.len();

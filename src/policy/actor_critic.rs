@@ -3,6 +3,7 @@
 
 use super::distributions::{log_prob_entropy, sample_row, DistKind, LOG_STD_RANGE};
 use super::fused::kernels::with_f32;
+use super::fused::twin::twin_forward;
 use super::fused::{policy_loss, LossData, LossSpec, LossStats};
 use super::init::{orthogonal, uniform};
 use super::loss::plain_policy_loss;
@@ -203,6 +204,16 @@ impl ActorCritic {
 
     /// Head output and the value column `[batch, 1]`, in the graph.
     fn forward_graph(&self, obs: &Tensor) -> Result<(Tensor, Tensor)> {
+        if self.fused && self.trunk.is_none() {
+            // One op for both networks: their passes run side by side where there are lanes.
+            return twin_forward(
+                self.actor.layout(),
+                self.critic.layout(),
+                obs,
+                self.actor.var().as_tensor(),
+                self.critic.var().as_tensor(),
+            );
+        }
         let h = match &self.trunk {
             Some(t) => t.forward(obs, self.fused)?,
             None => obs.clone(),

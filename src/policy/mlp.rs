@@ -159,6 +159,11 @@ impl Mlp {
         })
     }
 
+    /// The network's shape over its flat parameters.
+    pub fn layout(&self) -> &Arc<NetLayout> {
+        &self.layout
+    }
+
     /// The flat parameter variable (what the optimiser steps).
     pub fn var(&self) -> &Var {
         &self.params

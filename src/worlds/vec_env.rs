@@ -15,6 +15,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
 
+/// A world, its observation row and its reset seed (if its episode ended).
+type ResetItem<'a, 'b> = ((&'a mut Box<dyn World>, &'a mut [f32]), &'b Option<u64>);
+
 /// One world's share of a vectorised step: the world, its observation row, its step result
 /// and its action.
 type WorkItem<'a> = (
@@ -186,6 +189,7 @@ impl VecEnv {
                 work(&mut item);
             }
         }
+        let mut resets: Vec<Option<u64>> = vec![None; self.worlds.len()];
         for i in 0..self.worlds.len() {
             self.episode_actions[i].extend_from_slice(&actions[i * w..(i + 1) * w]);
             let step = self.steps[i];
@@ -202,9 +206,40 @@ impl VecEnv {
                 self.finished.push(record);
                 self.returns[i] = 0.0;
                 self.lengths[i] = 0;
-                let s = self.rng.random::<u64>();
-                self.reset_episode(i, s);
+                resets[i] = Some(self.rng.random::<u64>());
             }
+        }
+        if resets.iter().any(Option::is_some) {
+            self.reset_ended(&resets, parallel);
+        }
+    }
+
+    /// Resets the worlds given a seed (`resets[i]`), each on the lane that steps it: a world's
+    /// state then stays in that core's cache (rebuilt by the calling thread instead, the other
+    /// lane's worlds measured slower on their next steps).
+    fn reset_ended(&mut self, resets: &[Option<u64>], parallel: bool) {
+        let d = self.obs_dim;
+        for (i, seed) in resets.iter().enumerate() {
+            if let Some(seed) = *seed {
+                self.episode_seeds[i] = seed;
+                self.episode_actions[i].clear();
+            }
+        }
+        let mut items: Vec<ResetItem<'_, '_>> = self
+            .worlds
+            .iter_mut()
+            .zip(self.obs.chunks_mut(d))
+            .zip(resets)
+            .collect();
+        let reset = |((world, obs), seed): &mut ResetItem<'_, '_>| {
+            if let Some(seed) = **seed {
+                world.reset(seed, obs);
+            }
+        };
+        if parallel {
+            self.lanes.for_each_mut(&mut items, reset);
+        } else {
+            items.iter_mut().for_each(reset);
         }
     }
 

@@ -21,6 +21,9 @@ const COLS: usize = 16 * VECTORS;
 /// Below this many rows a product whose right operand needs repacking goes to `gemm` (packing
 /// would cost more than the faster kernel saves).
 const MIN_ROWS_TO_PACK: usize = 32;
+/// Narrower products go to `gemm`: most of each vector would be idle (measured slower for the
+/// 4-wide head and the 8-wide first layer's weight gradient).
+const MIN_COLS: usize = 16;
 
 /// Whether `gemm` computes an `m × n` product `k` deep (destination row-major) with its general
 /// kernel in one block of depth: not its kernels for small products (m·n ≤ 256), single rows or
@@ -58,7 +61,11 @@ pub fn try_product(
     lhs: Mat,
     rhs: Mat,
 ) -> bool {
-    if !general_path(m, n, k) || !available() || (rhs.cs != 1 && m < MIN_ROWS_TO_PACK) {
+    if !general_path(m, n, k)
+        || n < MIN_COLS
+        || !available()
+        || (rhs.cs != 1 && m < MIN_ROWS_TO_PACK)
+    {
         return false;
     }
     #[cfg(target_arch = "x86_64")]
@@ -74,9 +81,14 @@ pub fn try_product(
             PACKED.with(|p| {
                 let mut packed = p.borrow_mut();
                 packed.clear();
-                packed.reserve(k * n);
-                for kk in 0..k {
-                    packed.extend((0..n).map(|j| rhs.data[kk * rhs.rs + j * rhs.cs]));
+                packed.resize(k * n, 0.0);
+                // Column j of the operand (contiguous when it is a transposed weight) becomes
+                // column j of the packed rows.
+                for j in 0..n {
+                    let column = &rhs.data[j * rhs.cs..];
+                    for (kk, to) in packed[j..].iter_mut().step_by(n).enumerate() {
+                        *to = column[kk * rhs.rs];
+                    }
                 }
                 run(&packed, n);
             });

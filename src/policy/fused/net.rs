@@ -64,6 +64,13 @@ pub struct NetCache {
     norms: Vec<(Vec<f32>, Vec<f32>)>,
 }
 
+impl NetCache {
+    /// Rows of the pass it holds.
+    pub fn batch(&self) -> usize {
+        self.batch
+    }
+}
+
 impl NetLayout {
     /// Checks that every step fits the flat vector and the widths chain.
     pub fn validate(&self) -> std::result::Result<(), String> {
