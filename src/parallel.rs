@@ -4,7 +4,7 @@
 //! depend on the number of threads.
 //!
 //! Why not a rayon pool: training hands work to the helpers every 10–300 µs (each vectorised
-//! world step, each half-minibatch gradient), and rayon parks an idle worker within
+//! world step, each network pass or half-minibatch gradient), and rayon parks an idle worker within
 //! microseconds; waking it again cost about 70 µs per hand-off on the 2-core virtual machine this
 //! was measured on — more than stepping eight landing2d worlds — so two threads ran slower than
 //! one. These helpers spin for a few milliseconds after each piece of work before they park, so

@@ -54,9 +54,9 @@ pub struct TrainSection {
     pub checkpoint_every: u64,
     /// Parent folder of run directories.
     pub run_root: String,
-    /// Threads a run computes on: the worlds step side by side on them, and so do the slices of
-    /// each PPO minibatch's gradient (`ppo.gradient_shards`); sweeps run each run on one. A run is
-    /// the same on any number of threads, bit for bit.
+    /// Threads a run computes on: the worlds step side by side on them, and so do the policy and
+    /// value networks (or the slices of each PPO minibatch's gradient, `ppo.gradient_shards`);
+    /// sweeps run each run on one. A run is the same on any number of threads, bit for bit.
     pub threads: usize,
     /// Run each network, and the loss, as one fused candle op (fast); false runs the plain
     /// composition of candle ops, the reference the fused path is tested against. Part of a
