@@ -743,3 +743,27 @@ fn the_twin_op_gives_each_networks_own_bits_on_any_lanes() {
         assert_eq!(run(true), separate, "{threads} lanes");
     }
 }
+
+/// The fused loss shares its rows across lanes: the loss, the statistics' inputs and every
+/// gradient keep their bits, for each head kind and surrogate.
+#[test]
+fn the_fused_loss_gives_the_same_bits_on_any_lanes() {
+    use flightschool::parallel::{Lanes, OpLanes};
+    let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+    for c in cases() {
+        for batch in [300, 512] {
+            let b = build(&c, batch, 11);
+            let (l1, ga1, gc1, gl1) = grads(&b, true);
+            for threads in [2, 3] {
+                let lanes = Arc::new(Lanes::new(threads).unwrap());
+                let _scope = OpLanes::enter(&lanes);
+                let (l, ga, gc, gl) = grads(&b, true);
+                let what = format!("{}, batch {batch}, {threads} lanes", c.name);
+                assert_eq!(l.to_bits(), l1.to_bits(), "loss of {what}");
+                assert_eq!(bits(&ga), bits(&ga1), "policy gradient of {what}");
+                assert_eq!(bits(&gc), bits(&gc1), "value gradient of {what}");
+                assert_eq!(bits(&gl), bits(&gl1), "log-std gradient of {what}");
+            }
+        }
+    }
+}

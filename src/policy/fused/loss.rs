@@ -59,6 +59,29 @@ pub struct LossData {
     pub old_values: Vec<f32>,
 }
 
+/// Rows a lane takes at least before the loss's rows are shared out.
+const MIN_ROWS_TO_SHARE: usize = 128;
+
+/// One lane's rows of the loss: where they start, and their slices of the per-row outputs.
+struct RowPart<'a> {
+    start: usize,
+    g_head: &'a mut [f32],
+    pg: &'a mut [f32],
+    ent: &'a mut [f32],
+    log_ratios: &'a mut [f32],
+    g_log_std: &'a mut [f32],
+}
+
+/// `v` in `count` consecutive pieces of `size` (the last shorter), or `count` empty pieces when
+/// `v` is empty (an output this loss does not have).
+fn pieces(v: &mut [f32], size: usize, count: usize) -> Vec<&mut [f32]> {
+    if v.is_empty() {
+        (0..count).map(|_| <&mut [f32]>::default()).collect()
+    } else {
+        v.chunks_mut(size.max(1)).collect()
+    }
+}
+
 /// What the forward pass measured, for the update's statistics.
 #[derive(Debug, Clone, Default)]
 pub struct LossStats {
@@ -87,6 +110,8 @@ pub struct LossOp {
     data: Arc<LossData>,
     stats: Arc<Mutex<LossStats>>,
     grads: Mutex<Grads>,
+    /// The lanes its rows may be shared across ([`crate::parallel::op_lanes`] when made).
+    lanes: Option<Arc<crate::parallel::Lanes>>,
 }
 
 const LOSS_OP: &str = "fused-policy-loss";
@@ -104,16 +129,6 @@ impl LossOp {
         let inv_n = 1.0 / n as f64;
         let spec = self.spec;
         let mut g_head = vec![0.0f32; head.len()];
-        let mut g_log_std = vec![
-            0.0f32;
-            if spec.kind == DistKind::Gaussian {
-                k
-            } else {
-                0
-            }
-        ];
-        let mut log_ratios = Vec::new();
-        let (mut pg_sum, mut ent_sum) = (0.0f64, 0.0f64);
         // Gaussian: clamped log-std, its std and whether the clamp passes gradients.
         let (ls, inv_std, ls_open): (Vec<f32>, Vec<f32>, Vec<bool>) = match (spec.kind, log_std) {
             (DistKind::Gaussian, Some(raw)) => {
@@ -135,97 +150,150 @@ impl LossOp {
         };
         let half_log_2pi = 0.5 * (2.0 * std::f32::consts::PI).ln();
         let gauss_ent = ls.iter().sum::<f32>() + k as f32 * (0.5 + half_log_2pi);
-        for i in 0..n {
-            let row = &head[i * k..(i + 1) * k];
-            let act = &d.actions[i * width..(i + 1) * width];
-            let g_row = &mut g_head[i * k..(i + 1) * k];
-            // log π(a|s) and the entropy, then their gradients into the row. The first pass
-            // keeps what the second needs: each bit's sigmoid (in the row's gradient slots) or
-            // the categorical log-normaliser.
-            let mut log_z = 0.0f32;
-            let (logp, ent) = match spec.kind {
-                DistKind::Bernoulli => {
-                    let (mut lp, mut h) = (0.0f32, 0.0f32);
-                    for ((&l, &a), slot) in row.iter().zip(act).zip(g_row.iter_mut()) {
-                        // One exp serves both: e = e^(−|l|).
-                        let e = (-l.abs()).exp();
-                        let sp = l.max(0.0) + e.ln_1p();
-                        let s = if l >= 0.0 {
-                            1.0 / (1.0 + e)
-                        } else {
-                            e / (1.0 + e)
-                        };
-                        *slot = s;
-                        lp += a * l - sp;
-                        h += sp - l * s;
+        let clipped = matches!(spec.surrogate, Surrogate::Clipped { .. });
+        let gaussian = spec.kind == DistKind::Gaussian;
+        // Per row: the policy term, the entropy, log π − log π_old and the Gaussian log-std's
+        // gradient share, computed for rows side by side where there are lanes, then summed
+        // here in row order (the same sums, in the same order, on any number of lanes).
+        let mut pg = vec![0.0f32; n];
+        let mut ent = vec![0.0f32; n];
+        let mut log_ratios = vec![0.0f32; if clipped { n } else { 0 }];
+        let mut ls_rows = vec![0.0f32; if gaussian { n * k } else { 0 }];
+        let rows_per_part = match &self.lanes {
+            Some(l) if n >= MIN_ROWS_TO_SHARE => n.div_ceil(l.threads()),
+            _ => n,
+        };
+        let count = n.div_ceil(rows_per_part);
+        let mut parts: Vec<RowPart<'_>> = pieces(&mut g_head, rows_per_part * k, count)
+            .into_iter()
+            .zip(pieces(&mut pg, rows_per_part, count))
+            .zip(pieces(&mut ent, rows_per_part, count))
+            .zip(pieces(&mut log_ratios, rows_per_part, count))
+            .zip(pieces(&mut ls_rows, rows_per_part * k, count))
+            .enumerate()
+            .map(
+                |(c, ((((g_head, pg), ent), log_ratios), g_log_std))| RowPart {
+                    start: c * rows_per_part,
+                    g_head,
+                    pg,
+                    ent,
+                    log_ratios,
+                    g_log_std,
+                },
+            )
+            .collect();
+        let work = |part: &mut RowPart<'_>| {
+            for r in 0..part.pg.len() {
+                let i = part.start + r;
+                let row = &head[i * k..(i + 1) * k];
+                let act = &d.actions[i * width..(i + 1) * width];
+                let g_row = &mut part.g_head[r * k..(r + 1) * k];
+                // log π(a|s) and the entropy, then their gradients into the row. The first pass
+                // keeps what the second needs: each bit's sigmoid (in the row's gradient slots) or
+                // the categorical log-normaliser.
+                let mut log_z = 0.0f32;
+                let (logp, ent) = match spec.kind {
+                    DistKind::Bernoulli => {
+                        let (mut lp, mut h) = (0.0f32, 0.0f32);
+                        for ((&l, &a), slot) in row.iter().zip(act).zip(g_row.iter_mut()) {
+                            // One exp serves both: e = e^(−|l|).
+                            let e = (-l.abs()).exp();
+                            let sp = l.max(0.0) + e.ln_1p();
+                            let s = if l >= 0.0 {
+                                1.0 / (1.0 + e)
+                            } else {
+                                e / (1.0 + e)
+                            };
+                            *slot = s;
+                            lp += a * l - sp;
+                            h += sp - l * s;
+                        }
+                        (lp, h)
                     }
-                    (lp, h)
-                }
-                DistKind::Categorical => {
-                    let max = row.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
-                    log_z = max + row.iter().map(|l| (l - max).exp()).sum::<f32>().ln();
-                    let choice = act[0] as usize;
-                    let h = -row
-                        .iter()
-                        .map(|l| {
-                            let lsm = l - log_z;
-                            lsm.exp() * lsm
-                        })
-                        .sum::<f32>();
-                    (row[choice] - log_z, h)
-                }
-                DistKind::Gaussian => {
-                    let mut lp = 0.0f32;
-                    for j in 0..k {
-                        let z = (act[j] - row[j]) * inv_std[j];
-                        lp += -0.5 * z * z - ls[j] - half_log_2pi;
+                    DistKind::Categorical => {
+                        let max = row.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+                        log_z = max + row.iter().map(|l| (l - max).exp()).sum::<f32>().ln();
+                        let choice = act[0] as usize;
+                        let h = -row
+                            .iter()
+                            .map(|l| {
+                                let lsm = l - log_z;
+                                lsm.exp() * lsm
+                            })
+                            .sum::<f32>();
+                        (row[choice] - log_z, h)
                     }
-                    (lp, gauss_ent)
-                }
-            };
-            let adv = d.advantages[i];
-            // ∂(policy term)/∂ log π for this row.
-            let (pg, dlogp) = match spec.surrogate {
-                Surrogate::Clipped { clip } => {
-                    let log_ratio = logp - d.old_logp[i];
-                    log_ratios.push(log_ratio);
-                    let ratio = log_ratio.exp();
-                    let clipped = ratio.clamp(1.0 - clip, 1.0 + clip);
-                    let (a, b) = (ratio * adv, clipped * adv);
-                    let inside = (1.0 - clip..=1.0 + clip).contains(&ratio);
-                    let dratio = if inside || a < b { -adv } else { 0.0 };
-                    (-a.min(b), dratio * ratio)
-                }
-                Surrogate::Plain => (-adv * logp, -adv),
-            };
-            pg_sum += pg as f64;
-            ent_sum += ent as f64;
-            let w_logp = dlogp * inv_n as f32;
-            let w_ent = -spec.ent_coef * inv_n as f32;
-            match spec.kind {
-                DistKind::Bernoulli => {
-                    for ((g, &l), &a) in g_row.iter_mut().zip(row).zip(act) {
-                        let s = *g;
-                        *g = w_logp * (a - s) + w_ent * (-l * s * (1.0 - s));
+                    DistKind::Gaussian => {
+                        let mut lp = 0.0f32;
+                        for j in 0..k {
+                            let z = (act[j] - row[j]) * inv_std[j];
+                            lp += -0.5 * z * z - ls[j] - half_log_2pi;
+                        }
+                        (lp, gauss_ent)
                     }
-                }
-                DistKind::Categorical => {
-                    let choice = act[0] as usize;
-                    for (j, (g, &l)) in g_row.iter_mut().zip(row).enumerate() {
-                        let lsm = l - log_z;
-                        let p = lsm.exp();
-                        let dlp = (j == choice) as u8 as f32 - p;
-                        *g = w_logp * dlp + w_ent * (-p * (lsm + ent));
+                };
+                let adv = d.advantages[i];
+                // ∂(policy term)/∂ log π for this row.
+                let (pg, dlogp) = match spec.surrogate {
+                    Surrogate::Clipped { clip } => {
+                        let log_ratio = logp - d.old_logp[i];
+                        part.log_ratios[r] = log_ratio;
+                        let ratio = log_ratio.exp();
+                        let clipped = ratio.clamp(1.0 - clip, 1.0 + clip);
+                        let (a, b) = (ratio * adv, clipped * adv);
+                        let inside = (1.0 - clip..=1.0 + clip).contains(&ratio);
+                        let dratio = if inside || a < b { -adv } else { 0.0 };
+                        (-a.min(b), dratio * ratio)
                     }
-                }
-                DistKind::Gaussian => {
-                    for j in 0..k {
-                        let z = (act[j] - row[j]) * inv_std[j];
-                        g_row[j] = w_logp * z * inv_std[j];
-                        if ls_open[j] {
-                            g_log_std[j] += w_logp * (z * z - 1.0) + w_ent;
+                    Surrogate::Plain => (-adv * logp, -adv),
+                };
+                part.pg[r] = pg;
+                part.ent[r] = ent;
+                let w_logp = dlogp * inv_n as f32;
+                let w_ent = -spec.ent_coef * inv_n as f32;
+                match spec.kind {
+                    DistKind::Bernoulli => {
+                        for ((g, &l), &a) in g_row.iter_mut().zip(row).zip(act) {
+                            let s = *g;
+                            *g = w_logp * (a - s) + w_ent * (-l * s * (1.0 - s));
                         }
                     }
+                    DistKind::Categorical => {
+                        let choice = act[0] as usize;
+                        for (j, (g, &l)) in g_row.iter_mut().zip(row).enumerate() {
+                            let lsm = l - log_z;
+                            let p = lsm.exp();
+                            let dlp = (j == choice) as u8 as f32 - p;
+                            *g = w_logp * dlp + w_ent * (-p * (lsm + ent));
+                        }
+                    }
+                    DistKind::Gaussian => {
+                        for j in 0..k {
+                            let z = (act[j] - row[j]) * inv_std[j];
+                            g_row[j] = w_logp * z * inv_std[j];
+                            if ls_open[j] {
+                                part.g_log_std[r * k + j] = w_logp * (z * z - 1.0) + w_ent;
+                            }
+                        }
+                    }
+                }
+            }
+        };
+        match &self.lanes {
+            Some(lanes) if parts.len() > 1 => lanes.for_each_mut(&mut parts, work),
+            _ => parts.iter_mut().for_each(work),
+        }
+        drop(parts);
+        let (mut pg_sum, mut ent_sum) = (0.0f64, 0.0f64);
+        for i in 0..n {
+            pg_sum += pg[i] as f64;
+            ent_sum += ent[i] as f64;
+        }
+        let mut g_log_std = vec![0.0f32; if gaussian { k } else { 0 }];
+        for row in ls_rows.chunks(k.max(1)) {
+            for j in 0..k {
+                if ls_open[j] {
+                    g_log_std[j] += row[j];
                 }
             }
         }
@@ -406,6 +474,7 @@ pub fn policy_loss(
         data,
         stats: stats.clone(),
         grads: Mutex::new(Grads::default()),
+        lanes: crate::parallel::op_lanes(),
     };
     let value = if spec.value.is_some() {
         Some(value.ok_or_else(|| candle_core::Error::Msg(format!("{LOSS_OP}: no value input")))?)
