@@ -161,7 +161,8 @@ impl Algorithm for Ppo {
         };
         let (lr, episodes) = self.state.collect(&collect, env, policy, rng, progress)?;
         let lanes: &Lanes = env.lanes();
-        // With one gradient slice, the policy and value networks' passes run side by side instead.
+        // The fused ops (the two networks, the loss's rows) spread over the lanes too; with
+        // several gradient slices the slices hold the lanes and the ops run inline.
         let _op_lanes = OpLanes::enter(env.lanes());
         let ent_coef = entropy_weight(c, progress);
         let r = &self.state.rollout;

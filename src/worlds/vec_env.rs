@@ -15,8 +15,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
 
-/// A world, its observation row and its reset seed (if its episode ended).
-type ResetItem<'a, 'b> = ((&'a mut Box<dyn World>, &'a mut [f32]), &'b Option<u64>);
+/// A world, its observation row and its pending reset seed (if its episode ended).
+type ResetItem<'a> = ((&'a mut Box<dyn World>, &'a mut [f32]), &'a mut Option<u64>);
 
 /// One world's share of a vectorised step: the world, its observation row, its step result
 /// and its action.
@@ -79,6 +79,8 @@ pub struct VecEnv {
     /// rebuild the world exactly (worlds are deterministic) when a run resumes.
     episode_seeds: Vec<u64>,
     episode_actions: Vec<Vec<f32>>,
+    /// Seeds of the worlds to reset at the end of the current step (`None` between steps).
+    pending_resets: Vec<Option<u64>>,
 }
 
 impl VecEnv {
@@ -111,6 +113,7 @@ impl VecEnv {
             lanes: Lanes::single(),
             episode_seeds: vec![0; n],
             episode_actions: vec![Vec::new(); n],
+            pending_resets: vec![None; n],
         };
         for i in 0..n {
             let s = env.rng.random::<u64>();
@@ -124,6 +127,11 @@ impl VecEnv {
     fn reset_episode(&mut self, i: usize, seed: u64) {
         let d = self.obs_dim;
         self.worlds[i].reset(seed, &mut self.obs[i * d..(i + 1) * d]);
+        self.begin_episode_log(i, seed);
+    }
+
+    /// Starts world `i`'s episode log: its reset seed, no actions yet.
+    fn begin_episode_log(&mut self, i: usize, seed: u64) {
         self.episode_seeds[i] = seed;
         self.episode_actions[i].clear();
     }
@@ -189,7 +197,7 @@ impl VecEnv {
                 work(&mut item);
             }
         }
-        let mut resets: Vec<Option<u64>> = vec![None; self.worlds.len()];
+        let mut any_ended = false;
         for i in 0..self.worlds.len() {
             self.episode_actions[i].extend_from_slice(&actions[i * w..(i + 1) * w]);
             let step = self.steps[i];
@@ -206,41 +214,33 @@ impl VecEnv {
                 self.finished.push(record);
                 self.returns[i] = 0.0;
                 self.lengths[i] = 0;
-                resets[i] = Some(self.rng.random::<u64>());
+                let seed = self.rng.random::<u64>();
+                self.begin_episode_log(i, seed);
+                self.pending_resets[i] = Some(seed);
+                any_ended = true;
             }
         }
-        if resets.iter().any(Option::is_some) {
-            self.reset_ended(&resets, parallel);
+        if any_ended {
+            self.reset_ended();
         }
     }
 
-    /// Resets the worlds given a seed (`resets[i]`), each on the lane that steps it: a world's
-    /// state then stays in that core's cache (rebuilt by the calling thread instead, the other
-    /// lane's worlds measured slower on their next steps).
-    fn reset_ended(&mut self, resets: &[Option<u64>], parallel: bool) {
+    /// Resets the worlds with a pending seed, each on the lane that steps it: a world's state
+    /// then stays in that core's cache (rebuilt by the calling thread instead, the other lane's
+    /// worlds measured slower on their next steps).
+    fn reset_ended(&mut self) {
         let d = self.obs_dim;
-        for (i, seed) in resets.iter().enumerate() {
-            if let Some(seed) = *seed {
-                self.episode_seeds[i] = seed;
-                self.episode_actions[i].clear();
-            }
-        }
-        let mut items: Vec<ResetItem<'_, '_>> = self
+        let mut items: Vec<ResetItem<'_>> = self
             .worlds
             .iter_mut()
             .zip(self.obs.chunks_mut(d))
-            .zip(resets)
+            .zip(self.pending_resets.iter_mut())
             .collect();
-        let reset = |((world, obs), seed): &mut ResetItem<'_, '_>| {
-            if let Some(seed) = **seed {
+        self.lanes.for_each_mut(&mut items, |((world, obs), seed)| {
+            if let Some(seed) = seed.take() {
                 world.reset(seed, obs);
             }
-        };
-        if parallel {
-            self.lanes.for_each_mut(&mut items, reset);
-        } else {
-            items.iter_mut().for_each(reset);
-        }
+        });
     }
 
     /// Episodes finished since the last call.

@@ -314,11 +314,18 @@ impl NetOp {
 
 const NET_OP: &str = "fused-mlp";
 
-fn check_shapes(layout: &NetLayout, lx: &Layout, lp: &Layout) -> Result<usize> {
+/// The batch size of input `lx`, or an error (naming `op`) unless it and parameters `lp` fit
+/// `layout`.
+pub(super) fn check_shapes(
+    op: &str,
+    layout: &NetLayout,
+    lx: &Layout,
+    lp: &Layout,
+) -> Result<usize> {
     let (batch, width) = lx.shape().dims2()?;
     if width != layout.in_dim || lp.shape().elem_count() != layout.n_params {
         candle_core::bail!(
-            "{NET_OP}: input {:?} and parameters {:?} do not fit a {}-input network with {} parameters",
+            "{op}: input {:?} and parameters {:?} do not fit a {}-input network with {} parameters",
             lx.shape(),
             lp.shape(),
             layout.in_dim,
@@ -340,7 +347,7 @@ impl CustomOp2 for NetOp {
         sp: &CpuStorage,
         lp: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
-        let batch = check_shapes(&self.layout, lx, lp)?;
+        let batch = check_shapes(NET_OP, &self.layout, lx, lp)?;
         let x = f32_contiguous(sx, lx, NET_OP)?;
         let p = f32_contiguous(sp, lp, NET_OP)?;
         let mut cache = self.cache.lock().expect("net cache poisoned");

@@ -4,7 +4,7 @@
 //! on the number of lanes.
 
 use super::kernels::{f32_contiguous, with_f32};
-use super::net::{NetCache, NetLayout};
+use super::net::{check_shapes, NetCache, NetLayout};
 use crate::parallel::{op_lanes, Lanes};
 use candle_core::{CpuStorage, CustomOp3, Layout, Result, Shape, Tensor};
 use std::sync::{Arc, Mutex};
@@ -53,22 +53,12 @@ impl CustomOp3 for TwinNetOp {
         s2: &CpuStorage,
         l2: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
-        let (batch, width) = lx.shape().dims2()?;
+        let batch = check_shapes(TWIN_OP, &self.nets[0], lx, l1)?;
+        check_shapes(TWIN_OP, &self.nets[1], lx, l2)?;
         let params = [
             f32_contiguous(s1, l1, TWIN_OP)?,
             f32_contiguous(s2, l2, TWIN_OP)?,
         ];
-        for (net, (p, l)) in self.nets.iter().zip([(params[0], l1), (params[1], l2)]) {
-            if width != net.in_dim || p.len() != net.n_params {
-                candle_core::bail!(
-                    "{TWIN_OP}: input {:?} and parameters {:?} do not fit a {}-input network with {} parameters",
-                    lx.shape(),
-                    l.shape(),
-                    net.in_dim,
-                    net.n_params
-                );
-            }
-        }
         let x = f32_contiguous(sx, lx, TWIN_OP)?;
         let passes = self.both(|i| {
             let mut cache = NetCache::default();
