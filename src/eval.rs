@@ -58,6 +58,8 @@ pub struct EpisodeResult {
     pub success: bool,
     /// Targets (goals, waypoints) reached in the episode, for worlds that have them.
     pub targets: u32,
+    /// Distance to the goal at the episode's end, m, for worlds that report one.
+    pub final_distance: Option<f32>,
 }
 
 impl EpisodeResult {
@@ -71,6 +73,7 @@ impl EpisodeResult {
             outcome: r.outcome,
             success: r.success,
             targets: r.targets,
+            final_distance: last.distance,
         }
     }
 }

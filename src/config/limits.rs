@@ -171,6 +171,13 @@ pub(super) fn check_bounds(config: &Config, c: &mut Checker, world: Option<&dyn 
                  (a sane bound, see src/config/limits.rs)"
             )
         });
+        let latency = config.randomize.latency_steps[1] as u64;
+        c.check(latency < steps, "randomize.latency_steps", || {
+            format!(
+                "a latency of {latency} control steps is not shorter than the episode \
+                 ({steps} control steps, `{key}`)"
+            )
+        });
     }
 }
 

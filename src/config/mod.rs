@@ -18,6 +18,7 @@ mod on_policy;
 mod policy;
 mod ppo;
 mod quad3d;
+mod randomize;
 mod reinforce;
 mod targets2d;
 mod train;
@@ -32,6 +33,7 @@ pub use on_policy::OnPolicyKeys;
 pub use policy::*;
 pub use ppo::*;
 pub use quad3d::*;
+pub use randomize::*;
 pub use reinforce::*;
 pub use targets2d::*;
 pub use train::*;
@@ -93,6 +95,8 @@ pub struct Config {
     pub waypoints3d: Waypoints3dConfig,
     /// The tailsitter airframe (`waypoints3d.vehicle = "tailsitter"`).
     pub tailsitter: TailsitterConfig,
+    /// Airframe, actuator, sensor and wind randomisation of the 3D worlds (off by default).
+    pub randomize: RandomizeConfig,
 }
 
 /// Collects range violations while validating.
@@ -293,6 +297,7 @@ impl Config {
         self.ppo.validate(&mut c);
         self.targets2d.validate(&mut c);
         self.mc.validate(&mut c);
+        self.randomize.validate(&mut c, self.env.name);
         limits::check_bounds(self, &mut c, world);
         match c.first {
             Some(e) => Err(e),

@@ -31,8 +31,16 @@ pub struct Quad3dConfig {
     pub physics_hz: u32,
     /// Control steps per second (must divide `physics_hz`).
     pub control_hz: u32,
-    /// Half-width of the command-to-RPM map around hover (fraction of hover RPM).
+    /// How an action becomes rotor commands: `rpm_around_hover` (rpm = hover_rpm·(1 +
+    /// motor_range·a), clamped to [0, max_rpm]) or `thrust_fraction` (a = −1…1 → each rotor's
+    /// thrust 0…its maximum, rpm = max_rpm·√((a + 1)/2)).
+    pub action_map: ActionMapKind,
+    /// Half-width of the command-to-RPM map around hover (fraction of hover RPM), for
+    /// `action_map = "rpm_around_hover"`.
     pub motor_range: f32,
+    /// Past actions in the observation: the last `action_history` actions, newest first
+    /// (1 = the previous action only).
+    pub action_history: usize,
     /// First-order motor time constant, s (0 = rotors reach the commanded RPM at once).
     pub motor_tau: f32,
     /// How the rotors follow their commands (`rate_limited` clamps each control step's command
@@ -74,7 +82,9 @@ impl Default for Quad3dConfig {
             gravity: 9.8,
             physics_hz: 240,
             control_hz: 30,
+            action_map: ActionMapKind::RpmAroundHover,
             motor_range: 0.1,
+            action_history: 1,
             motor_tau: 0.0,
             rotor_response: RotorResponse::Instant,
             rotor_rate_limit: 0.02,
@@ -88,6 +98,31 @@ impl Default for Quad3dConfig {
             hover: Hover3dConfig::default(),
             navigate: Navigate3dConfig::default(),
             mission: Mission3dConfig::default(),
+        }
+    }
+}
+
+/// The longest action history an observation may carry, in control steps.
+pub const MAX_ACTION_HISTORY: usize = 64;
+
+/// How a 3D vehicle's action a ∈ [−1, 1] becomes a rotor command (checkpoints record it as the
+/// `action_map` metadata).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionMapKind {
+    /// rpm = hover_rpm·(1 + motor_range·a), clamped to [0, max_rpm]: a = 0 hovers.
+    RpmAroundHover,
+    /// Each rotor's thrust from 0 (a = −1) to its maximum (a = 1), linear in a:
+    /// rpm = max_rpm·√((a + 1)/2).
+    ThrustFraction,
+}
+
+impl ActionMapKind {
+    /// The name configs and the `action_map` metadata use.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ActionMapKind::RpmAroundHover => "rpm_around_hover",
+            ActionMapKind::ThrustFraction => "thrust_fraction",
         }
     }
 }
@@ -382,6 +417,16 @@ impl Quad3dConfig {
             || format!("expected a number in (0, 1], got {}", self.motor_range),
         );
         c.non_negative("quad3d.motor_tau", self.motor_tau as f64);
+        c.check(
+            (1..=MAX_ACTION_HISTORY).contains(&self.action_history),
+            "quad3d.action_history",
+            || {
+                format!(
+                    "expected an integer in [1, {MAX_ACTION_HISTORY}], got {}",
+                    self.action_history
+                )
+            },
+        );
         c.positive("quad3d.rotor_rate_limit", self.rotor_rate_limit as f64);
         for v in self.drag {
             c.non_negative("quad3d.drag", v as f64);

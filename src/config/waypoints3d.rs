@@ -76,6 +76,8 @@ pub struct Waypoints3dConfig {
     pub bounds_max: [f32; 3],
     /// An episode counts as a success when it picks up at least this many targets.
     pub success_targets: u32,
+    /// Past actions in the observation, newest first (1 = the previous action only).
+    pub action_history: usize,
     /// Reward constants.
     pub reward: Waypoints3dReward,
 }
@@ -94,6 +96,7 @@ impl Default for Waypoints3dConfig {
             bounds_min: [-3.0, -3.0, -0.5],
             bounds_max: [3.0, 3.0, 4.0],
             success_targets: 5,
+            action_history: 1,
             reward: Waypoints3dReward::default(),
         }
     }
@@ -231,6 +234,12 @@ impl Waypoints3dConfig {
     /// Checks the `[waypoints3d]` ranges into `c`.
     pub(super) fn validate(&self, c: &mut Checker) {
         c.positive("waypoints3d.duration_s", self.duration_s as f64);
+        let max = super::MAX_ACTION_HISTORY;
+        c.check(
+            (1..=max).contains(&self.action_history),
+            "waypoints3d.action_history",
+            || format!("expected an integer in [1, {max}], got {}", self.action_history),
+        );
         c.non_negative("waypoints3d.start_jitter", self.start_jitter as f64);
         c.positive("waypoints3d.target_radius", self.target_radius as f64);
         c.non_negative(

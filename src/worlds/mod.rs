@@ -79,6 +79,9 @@ pub struct Info {
     pub success: bool,
     /// Targets (goals, waypoints) reached so far in the episode, for worlds that have them.
     pub targets: u32,
+    /// Distance from the vehicle to the goal it is judged on, m, for worlds that have one (the
+    /// 3D worlds; their robustness tables report it at the episode's end).
+    pub distance: Option<f32>,
 }
 
 impl Info {

@@ -287,6 +287,7 @@ impl World for Waypoints3d {
             terms[3] = -r.crash / max * (max - self.steps.min(self.max_steps) as f32);
         }
         let mut info = end.info(end.ended() && enough, self.picked);
+        info.distance = Some((self.target - p).length());
         info.terms[..4].copy_from_slice(&terms);
         self.write_obs(obs);
         end.step(info)

@@ -550,6 +550,7 @@ impl World for Quad3d {
             }
         });
         let mut info = end.info(end.truncated && held, 0);
+        info.distance = Some((last - p).length());
         self.reward_terms(&mut info.terms);
         self.write_obs(obs);
         end.step(info)
