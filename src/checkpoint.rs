@@ -167,6 +167,14 @@ pub fn save_policy(
         action_json(&policy.action_space).to_string(),
     );
     meta.insert("architecture".into(), policy.describe().to_string());
+    let world = crate::worlds::kind(config.env.name);
+    meta.insert(
+        "observation".into(),
+        serde_json::json!(world.observation_names(config)).to_string(),
+    );
+    if let Some(map) = world.action_map(config) {
+        meta.insert("action_map".into(), map.to_string());
+    }
     meta.insert("config".into(), config.to_toml());
     meta.insert("env_steps".into(), env_steps.to_string());
     meta.insert("seed".into(), config.train.seed.to_string());

@@ -238,7 +238,12 @@ impl Waypoints3dConfig {
         c.check(
             (1..=max).contains(&self.action_history),
             "waypoints3d.action_history",
-            || format!("expected an integer in [1, {max}], got {}", self.action_history),
+            || {
+                format!(
+                    "expected an integer in [1, {max}], got {}",
+                    self.action_history
+                )
+            },
         );
         c.non_negative("waypoints3d.start_jitter", self.start_jitter as f64);
         c.positive("waypoints3d.target_radius", self.target_radius as f64);

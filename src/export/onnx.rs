@@ -262,16 +262,25 @@ pub fn model(graph: &PolicyGraph, source: &str, metadata: &BTreeMap<String, Stri
             .push(value_info(name, &dims, DataType::FLOAT));
     }
 
-    let mut props: Vec<StringStringEntryProto> = ["env", "algo", "env_steps", "seed", "action"]
-        .iter()
-        .filter_map(|k| metadata.get(*k).map(|v| (k.to_string(), v.clone())))
-        .chain([("source".to_string(), source.to_string())])
-        .map(|(key, value)| StringStringEntryProto {
-            key,
-            value,
-            ..Default::default()
-        })
-        .collect();
+    let mut props: Vec<StringStringEntryProto> = [
+        "env",
+        "algo",
+        "env_steps",
+        "seed",
+        "action",
+        "observation",
+        "action_map",
+        "config",
+    ]
+    .iter()
+    .filter_map(|k| metadata.get(*k).map(|v| (k.to_string(), v.clone())))
+    .chain([("source".to_string(), source.to_string())])
+    .map(|(key, value)| StringStringEntryProto {
+        key,
+        value,
+        ..Default::default()
+    })
+    .collect();
     props.sort_by(|x, y| x.key.cmp(&y.key));
     ModelProto {
         ir_version: IR_VERSION,

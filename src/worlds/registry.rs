@@ -39,6 +39,12 @@ impl WorldKind {
     pub fn observation_names(&self, config: &Config) -> Vec<String> {
         (self.make)(config).observation_names()
     }
+
+    /// How an action of this kind's world under `config` becomes actuator commands (the
+    /// checkpoint metadata `action_map`), for worlds that describe it.
+    pub fn action_map(&self, config: &Config) -> Option<serde_json::Value> {
+        (self.make)(config).action_map()
+    }
 }
 
 /// The registry entry of world `name`: the one place a world kind is registered.

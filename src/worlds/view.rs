@@ -43,6 +43,12 @@ pub trait ReplayView: World {
     fn scene(&self, config: &Config) -> Value;
     /// The name of each observation value, in order ([`World::obs_dim`] of them).
     fn observation_names(&self) -> Vec<String>;
+    /// How an action becomes actuator commands, as the checkpoint metadata `action_map`
+    /// records it (`kind` plus the constants another simulator needs), for worlds that
+    /// describe it.
+    fn action_map(&self) -> Option<Value> {
+        None
+    }
 }
 
 /// What a trajectory plot of a world's evaluation flights draws besides the flights.

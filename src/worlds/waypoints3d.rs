@@ -373,8 +373,12 @@ impl ReplayView for Waypoints3d {
         scene
     }
 
+    fn action_map(&self) -> Option<Value> {
+        Some(self.airframe.action_map())
+    }
+
     fn observation_names(&self) -> Vec<String> {
-        let mut names = base_observation_names();
+        let mut names = base_observation_names(1);
         names.extend(numbered("rotor_speed", self.airframe.rotor_count()));
         names
     }

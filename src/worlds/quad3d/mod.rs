@@ -613,19 +613,21 @@ pub const ROTOR_NAMES: [&str; 4] = [
     "rotor 3 (back left)",
 ];
 
-/// Names of the first [`BASE_OBS_DIM`] observation values of a goal-relative 3D world
-/// (quadrotor tasks and `waypoints3d`).
-pub(crate) fn base_observation_names() -> Vec<String> {
-    let mut names: Vec<String> = ["target_dx", "target_dy", "target_dz"]
-        .map(String::from)
-        .to_vec();
-    for row in ["x", "y", "z"] {
-        for col in ["x", "y", "z"] {
-            names.push(format!("rotation_{row}{col}"));
-        }
+/// Names of the goal-relative head of a 3D world's observation (quadrotor tasks and
+/// `waypoints3d`), followed by an action history of `history` actions of 4 values, newest first:
+/// `goal_error_x|y|z` (target − position, world frame, m), `rotation_0` … `rotation_8` (the
+/// body→world rotation matrix row by row), `velocity_x|y|z` (world frame, m/s),
+/// `angular_velocity_body_x|y|z` (body frame, rad/s) and `action_t-K_I` (the action K control
+/// steps ago, actuator I; K = 1 is the previous action).
+pub(crate) fn base_observation_names(history: usize) -> Vec<String> {
+    let mut names: Vec<String> = Vec::new();
+    names.extend(["x", "y", "z"].map(|a| format!("goal_error_{a}")));
+    names.extend((0..9).map(|i| format!("rotation_{i}")));
+    names.extend(["x", "y", "z"].map(|a| format!("velocity_{a}")));
+    names.extend(["x", "y", "z"].map(|a| format!("angular_velocity_body_{a}")));
+    for k in 1..=history {
+        names.extend((0..4).map(|i| format!("action_t-{k}_{i}")));
     }
-    names.extend(["vx", "vy", "vz", "wx", "wy", "wz"].map(String::from));
-    names.extend(numbered("prev_action", 4));
     names
 }
 
@@ -667,8 +669,12 @@ impl ReplayView for Quad3d {
         })
     }
 
+    fn action_map(&self) -> Option<Value> {
+        Some(self.sim.vehicle.action_map_json())
+    }
+
     fn observation_names(&self) -> Vec<String> {
-        let mut names = base_observation_names();
+        let mut names = base_observation_names(1);
         if self.task.rays {
             names.extend(numbered("range", NUM_RAYS));
         }

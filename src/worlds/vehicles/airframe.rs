@@ -34,6 +34,8 @@ pub trait Airframe: Send {
     fn apply(&mut self, body: &mut RigidBody, dt: f32);
     /// Each rotor's speed in command units, (rpm/hover − 1)/motor_range.
     fn rotor_speeds(&self, out: &mut [f32]);
+    /// How an action becomes actuator commands (the checkpoint metadata `action_map`).
+    fn action_map(&self) -> serde_json::Value;
 }
 
 /// The quadrotor as an [`Airframe`]: holds the rotor commands of the current control step.
@@ -87,6 +89,9 @@ impl Airframe for QuadAirframe {
         let q = &self.quad;
         speeds_in_command_units(&q.rpm, q.hover_rpm(), q.config().motor_range, out);
     }
+    fn action_map(&self) -> serde_json::Value {
+        self.quad.action_map_json()
+    }
 }
 
 impl Airframe for Tailsitter {
@@ -116,6 +121,19 @@ impl Airframe for Tailsitter {
     }
     fn rotor_speeds(&self, out: &mut [f32]) {
         speeds_in_command_units(&self.rpm, self.hover_rpm(), self.config().motor_range, out);
+    }
+    fn action_map(&self) -> serde_json::Value {
+        let short = super::shortest_json;
+        serde_json::json!({
+            "kind": "rpm_around_hover",
+            "range": short(self.config().motor_range),
+            "hover_rpm": short(self.hover_rpm()),
+            "max_rpm": short(self.max_rpm()),
+            "kf": short(self.config().kf),
+            "km": short(self.config().km),
+            "actuators": ["left_rotor", "right_rotor", "left_elevon", "right_elevon"],
+            "elevons": "deflection = a (actions 2 and 3, in [-1, 1])",
+        })
     }
 }
 

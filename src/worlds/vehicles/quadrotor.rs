@@ -66,6 +66,27 @@ impl Quadrotor {
         ]
     }
 
+    /// The command map as the checkpoint metadata `action_map` describes it: its `kind`
+    /// (`rpm_around_hover` with its `range`, or `thrust_fraction`), the nominal hover and top
+    /// speeds, the thrust and torque constants, and the rotors' order and spin.
+    pub fn action_map_json(&self) -> serde_json::Value {
+        let c = &self.cfg;
+        let short = super::shortest_json;
+        let mut map = serde_json::json!({
+            "kind": c.action_map.as_str(),
+            "hover_rpm": short(self.hover_rpm()),
+            "max_rpm": short(self.max_rpm()),
+            "kf": short(c.kf),
+            "km": short(c.km),
+            "rotor_order": ["front_left", "front_right", "back_right", "back_left"],
+            "spin": ["cw", "ccw", "cw", "ccw"],
+        });
+        if c.action_map == crate::config::ActionMapKind::RpmAroundHover {
+            map["range"] = short(c.motor_range);
+        }
+        map
+    }
+
     /// Sign of each rotor's yaw reaction torque about body +z.
     pub const YAW_SIGNS: [f32; 4] = [1.0, -1.0, 1.0, -1.0];
 
