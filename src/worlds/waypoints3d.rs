@@ -23,16 +23,17 @@
 //!
 //! [`Waypoints3dReward`]: crate::config::Waypoints3dReward
 
-use super::quad3d::{base_observation_names, ROTOR_NAMES};
+use super::quad3d::{base_observation_names, HEAD_DIM, ROTOR_NAMES};
 use super::registry::steps_of;
 use super::vehicles::airframe::{make_airframe, Airframe};
+use super::vehicles::domain::{ActionDelay, Disturbance, Perturbation, SensorNoise};
 use super::vehicles::scene::{ground_scene, in_contact};
 use super::view::numbered;
 use super::{
     clamp_action, ActionSpace, Outcome, ReplayView, Step, StepEnd, TrajectoryPlot, ViewSample,
     World, WorldKind,
 };
-use crate::config::{Config, VehicleName, Waypoints3dConfig};
+use crate::config::{Config, RandomizeConfig, VehicleName, Waypoints3dConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rapier3d::prelude::*;
@@ -41,7 +42,7 @@ use serde_json::{json, Value};
 /// Names of the reward terms, in [`Info::terms`](crate::worlds::Info::terms) order.
 pub const REWARD_TERMS: &[&str] = &["distance", "spin", "pickup", "crash"];
 
-/// Observation values before the rotor speeds.
+/// Observation values before the rotor speeds, with the default history of one action.
 pub const BASE_OBS_DIM: usize = 22;
 
 /// The rapier scene of one episode: the ground (top at z = 0) and the vehicle.
@@ -80,18 +81,32 @@ pub struct Waypoints3d {
     picked: u32,
     steps: u32,
     max_steps: u32,
-    prev_action: [f32; 4],
+    /// The last `action_history` actions, newest first, flattened.
+    history: Vec<f32>,
+    randomize: RandomizeConfig,
+    perturbation: Perturbation,
+    episode_seed: u64,
+    delay: ActionDelay,
+    noise: SensorNoise,
+    disturbance: Option<Disturbance>,
 }
 
 impl Waypoints3d {
     /// A world flown by the vehicle `config` names, reset from seed 0.
     pub fn new(config: &Config) -> Waypoints3d {
-        Waypoints3d::with_airframe(config.waypoints3d.clone(), make_airframe(config))
+        let mut w = Waypoints3d::with_airframe(config.waypoints3d.clone(), make_airframe(config));
+        if config.randomize.enabled() {
+            w.randomize = config.randomize.clone();
+            let mut obs = vec![0.0; w.obs_dim()];
+            w.reset(0, &mut obs);
+        }
+        w
     }
 
     /// A world flown by `airframe`, reset from seed 0.
     pub fn with_airframe(cfg: Waypoints3dConfig, airframe: Box<dyn Airframe>) -> Waypoints3d {
         let start = Vector::from_array(cfg.start);
+        let cfg_history = cfg.action_history;
         let scene = Scene::new(airframe.as_ref(), start);
         let max_steps = (cfg.duration_s * airframe.control_hz() as f32)
             .round()
@@ -105,7 +120,13 @@ impl Waypoints3d {
             picked: 0,
             steps: 0,
             max_steps,
-            prev_action: [0.0; 4],
+            history: vec![0.0; 4 * cfg_history],
+            randomize: RandomizeConfig::default(),
+            perturbation: Perturbation::NOMINAL,
+            episode_seed: 0,
+            delay: ActionDelay::new(0),
+            noise: SensorNoise::new(Default::default(), 0),
+            disturbance: None,
         };
         let mut obs = vec![0.0; w.obs_dim()];
         w.reset(0, &mut obs);
@@ -149,13 +170,19 @@ impl Waypoints3d {
 
     /// Starts an episode at rest at `position` with target generator `seed`, and places the
     /// target at `target` (for tests and demos).
+    /// The episode flies the current perturbation (nominal unless [`World::reset`] drew one).
     pub fn reset_to(&mut self, position: Vector, target: Vector, seed: u64, obs: &mut [f32]) {
+        self.airframe.perturb(self.perturbation.airframe);
         self.airframe.reset();
         self.scene = Scene::new(self.airframe.as_ref(), position);
+        let weight = self.airframe.nominal_weight();
+        self.disturbance = Disturbance::new(&self.perturbation, weight, self.episode_seed);
+        self.delay = ActionDelay::new(self.perturbation.latency);
+        self.noise = SensorNoise::new(self.perturbation.noise, self.episode_seed);
         self.rng = ChaCha8Rng::seed_from_u64(seed);
         self.picked = 0;
         self.steps = 0;
-        self.prev_action = [0.0; 4];
+        self.history.fill(0.0);
         self.target = target;
         self.write_obs(obs);
     }
@@ -182,20 +209,22 @@ impl Waypoints3d {
         p
     }
 
-    fn write_obs(&self, obs: &mut [f32]) {
+    fn write_obs(&mut self, obs: &mut [f32]) {
         let b = &self.scene.physics.bodies[self.scene.body];
         let r = *b.rotation();
         let e = self.target - b.translation();
         let (x, y, z) = (r * Vector::X, r * Vector::Y, r * Vector::Z);
         let v = b.linvel();
         let w = r.inverse() * b.angvel();
-        let head = [
+        let mut head = [
             e.x, e.y, e.z, x.x, y.x, z.x, x.y, y.y, z.y, x.z, y.z, z.z, v.x, v.y, v.z, w.x, w.y,
             w.z,
         ];
-        obs[..18].copy_from_slice(&head);
-        obs[18..22].copy_from_slice(&self.prev_action);
-        self.airframe.rotor_speeds(&mut obs[BASE_OBS_DIM..]);
+        self.noise.apply(&mut head);
+        obs[..HEAD_DIM].copy_from_slice(&head);
+        let speeds_at = HEAD_DIM + self.history.len();
+        obs[HEAD_DIM..speeds_at].copy_from_slice(&self.history);
+        self.airframe.rotor_speeds(&mut obs[speeds_at..]);
     }
 }
 
@@ -209,7 +238,7 @@ impl World for Waypoints3d {
     }
 
     fn obs_dim(&self) -> usize {
-        BASE_OBS_DIM + self.airframe.rotor_count()
+        HEAD_DIM + self.history.len() + self.airframe.rotor_count()
     }
 
     fn action_space(&self) -> ActionSpace {
@@ -221,6 +250,8 @@ impl World for Waypoints3d {
     }
 
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        self.episode_seed = seed;
+        self.perturbation = Perturbation::draw(&self.randomize, seed);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let j = self.cfg.start_jitter;
         let mut start = self.cfg.start;
@@ -237,20 +268,24 @@ impl World for Waypoints3d {
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
         let a: [f32; 4] = std::array::from_fn(|i| clamp_action(action.get(i).copied()));
-        self.airframe.command(&a);
+        self.airframe.command(&self.delay.pass(a));
         let dt = self.scene.physics.integration_parameters.dt;
         let substeps = (self.airframe.physics_hz() / self.airframe.control_hz()).max(1);
         let mut grounded = false;
         for _ in 0..substeps {
             let body = &mut self.scene.physics.bodies[self.scene.body];
             self.airframe.apply(body, dt);
+            if let Some(d) = self.disturbance.as_mut() {
+                body.add_force(d.force(dt), false);
+            }
             self.scene.physics.step();
             if self.scene.touching_ground() {
                 grounded = true;
                 break;
             }
         }
-        self.prev_action = a;
+        self.history.rotate_right(4);
+        self.history[..4].copy_from_slice(&a);
         self.steps += 1;
 
         let mut terms = [0.0f32; 4];
@@ -378,7 +413,7 @@ impl ReplayView for Waypoints3d {
     }
 
     fn observation_names(&self) -> Vec<String> {
-        let mut names = base_observation_names(1);
+        let mut names = base_observation_names(self.cfg.action_history);
         names.extend(numbered("rotor_speed", self.airframe.rotor_count()));
         names
     }

@@ -49,20 +49,24 @@ pub use mission::mission3d;
 pub use navigate::navigate3d;
 
 use super::registry::steps_of;
+use super::vehicles::domain::{ActionDelay, Disturbance, Perturbation, SensorNoise};
 use super::vehicles::quadrotor::{QuadState, Quadrotor};
 use super::vehicles::scene::{ground_scene, in_contact};
 use super::view::numbered;
 use super::{
     ActionSpace, Outcome, ReplayView, Step, StepEnd, TrajectoryPlot, ViewSample, World, WorldKind,
 };
-use crate::config::{Config, EnvName, Obstacle, Quad3dConfig};
+use crate::config::{Config, EnvName, Obstacle, Quad3dConfig, RandomizeConfig};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rapier3d::prelude::*;
 use serde_json::{json, Value};
 
-/// Values per observation without range readings.
+/// Values per observation without range readings, with the default history of one action.
 pub const BASE_OBS_DIM: usize = 22;
+/// Values of the goal-relative head before the action history: goal error (3), rotation
+/// matrix (9), velocity (3), body angular velocity (3).
+pub const HEAD_DIM: usize = 18;
 /// Range-finder rays of obstacle tasks.
 pub const NUM_RAYS: usize = 10;
 /// Names of the reward terms, in [`Info::terms`](crate::worlds::Info::terms) order.
@@ -104,6 +108,8 @@ pub struct QuadSim {
     pub ground: ColliderHandle,
     /// The static obstacles, in config order.
     pub obstacles: Vec<ColliderHandle>,
+    /// The wind of the episode, if any.
+    pub disturbance: Option<Disturbance>,
 }
 
 /// A collider for an obstacle description.
@@ -140,7 +146,28 @@ impl QuadSim {
         position: Vector,
         rotation: Rotation,
     ) -> QuadSim {
-        let vehicle = Quadrotor::new(cfg.clone());
+        QuadSim::perturbed(
+            cfg,
+            obstacles,
+            position,
+            rotation,
+            &Perturbation::NOMINAL,
+            0,
+        )
+    }
+
+    /// As [`QuadSim::new`], flying the airframe and wind of `perturbation` (drawn for the
+    /// episode reset from `seed`, which also seeds the gusts).
+    pub fn perturbed(
+        cfg: &Quad3dConfig,
+        obstacles: &[Obstacle],
+        position: Vector,
+        rotation: Rotation,
+        perturbation: &Perturbation,
+        seed: u64,
+    ) -> QuadSim {
+        let vehicle = Quadrotor::perturbed(cfg.clone(), perturbation.airframe);
+        let disturbance = Disturbance::new(perturbation, cfg.mass * cfg.gravity, seed);
         let (body, collider) = vehicle.build(position, rotation);
         let (mut physics, drone, drone_collider, ground) =
             ground_scene(cfg.gravity, cfg.physics_hz, body, collider);
@@ -157,6 +184,7 @@ impl QuadSim {
             drone_collider,
             ground,
             obstacles,
+            disturbance,
         }
     }
 
@@ -192,6 +220,9 @@ impl QuadSim {
         for _ in 0..self.substeps() {
             let body = &mut self.physics.bodies[self.drone];
             self.vehicle.apply(body, rpm_cmd, dt);
+            if let Some(d) = self.disturbance.as_mut() {
+                body.add_force(d.force(dt), false);
+            }
             self.physics.step();
             if self.touching_obstacle() {
                 return true;
@@ -297,10 +328,16 @@ pub enum Spawn {
 /// A quadrotor world: the vehicle in a [`QuadSim`], driven by a [`TaskSpec`].
 pub struct Quad3d {
     cfg: Quad3dConfig,
+    randomize: RandomizeConfig,
     task: TaskSpec,
     sim: QuadSim,
     goal_index: usize,
-    prev_action: [f32; 4],
+    /// The last `action_history` actions, newest first, flattened.
+    history: Vec<f32>,
+    perturbation: Perturbation,
+    episode_seed: u64,
+    delay: ActionDelay,
+    noise: SensorNoise,
     steps: u32,
     within: u32,
     hold_steps: u32,
@@ -316,12 +353,18 @@ impl Quad3d {
             Rotation::IDENTITY,
         );
         let hold_steps = (cfg.success_hold_s * cfg.control_hz as f32).round() as u32;
+        let history = vec![0.0; 4 * cfg.action_history];
         let mut w = Quad3d {
             cfg,
+            randomize: RandomizeConfig::default(),
             task,
             sim,
             goal_index: 0,
-            prev_action: [0.0; 4],
+            history,
+            perturbation: Perturbation::NOMINAL,
+            episode_seed: 0,
+            delay: ActionDelay::new(0),
+            noise: SensorNoise::new(Default::default(), 0),
             steps: 0,
             within: 0,
             hold_steps,
@@ -329,6 +372,20 @@ impl Quad3d {
         let mut obs = vec![0.0; w.obs_dim()];
         w.reset(0, &mut obs);
         w
+    }
+
+    /// The world with episodes drawn under `randomize` (the `[randomize]` section), reset
+    /// from seed 0.
+    pub fn randomized(mut self, randomize: RandomizeConfig) -> Quad3d {
+        self.randomize = randomize;
+        let mut obs = vec![0.0; self.obs_dim()];
+        self.reset(0, &mut obs);
+        self
+    }
+
+    /// What the current episode perturbs.
+    pub fn perturbation(&self) -> &Perturbation {
+        &self.perturbation
     }
 
     /// The task.
@@ -357,15 +414,20 @@ impl Quad3d {
     }
 
     /// Starts an episode with the drone at rest at `position`, level (for tests and demos).
+    /// The episode flies the current perturbation (nominal unless [`World::reset`] drew one).
     pub fn reset_to(&mut self, position: Vector, obs: &mut [f32]) {
-        self.sim = QuadSim::new(
+        self.sim = QuadSim::perturbed(
             &self.cfg,
             &self.task.obstacles,
             position,
             Rotation::IDENTITY,
+            &self.perturbation,
+            self.episode_seed,
         );
+        self.delay = ActionDelay::new(self.perturbation.latency);
+        self.noise = SensorNoise::new(self.perturbation.noise, self.episode_seed);
         self.goal_index = 0;
-        self.prev_action = [0.0; 4];
+        self.history.fill(0.0);
         self.steps = 0;
         self.within = 0;
         self.advance_goal();
@@ -432,7 +494,7 @@ impl Quad3d {
         }
     }
 
-    fn write_obs(&self, obs: &mut [f32]) {
+    fn write_obs(&mut self, obs: &mut [f32]) {
         let s = self.sim.state();
         let e = self.goal() - s.position;
         let x = s.rotation * Vector::X;
@@ -459,11 +521,17 @@ impl Quad3d {
             w.y,
             w.z,
         ];
-        obs[..18].copy_from_slice(&head);
-        obs[18..22].copy_from_slice(&self.prev_action);
+        let mut head = head;
+        self.noise.apply(&mut head);
+        obs[..HEAD_DIM].copy_from_slice(&head);
+        let rays_at = HEAD_DIM + self.history.len();
+        obs[HEAD_DIM..rays_at].copy_from_slice(&self.history);
         if self.task.rays {
             let range = self.cfg.ray_range;
-            for (o, d) in obs[22..22 + NUM_RAYS].iter_mut().zip(ray_directions()) {
+            for (o, d) in obs[rays_at..rays_at + NUM_RAYS]
+                .iter_mut()
+                .zip(ray_directions())
+            {
                 *o = self.sim.cast_ray(s.position, d, range) / range;
             }
         }
@@ -496,7 +564,8 @@ impl World for Quad3d {
     }
 
     fn obs_dim(&self) -> usize {
-        BASE_OBS_DIM
+        HEAD_DIM
+            + self.history.len()
             + if self.task.rays { NUM_RAYS } else { 0 }
             + (self.task.goals.len() > 1) as usize
     }
@@ -512,13 +581,16 @@ impl World for Quad3d {
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let p = self.draw_spawn(&mut rng);
+        self.episode_seed = seed;
+        self.perturbation = Perturbation::draw(&self.randomize, seed);
         self.reset_to(p, obs);
     }
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
         let a: [f32; 4] = std::array::from_fn(|i| super::clamp_action(action.get(i).copied()));
-        let collided = self.sim.step_commands(&a);
-        self.prev_action = a;
+        let collided = self.sim.step_commands(&self.delay.pass(a));
+        self.history.rotate_right(4);
+        self.history[..4].copy_from_slice(&a);
         self.steps += 1;
         self.advance_goal();
         let s = self.sim.state();
@@ -573,7 +645,7 @@ impl Quad3d {
         TASKS
             .iter()
             .find(|(name, _)| *name == config.env.name)
-            .map(|(_, build)| build(&config.quad3d))
+            .map(|(_, build)| build(&config.quad3d).randomized(config.randomize.clone()))
     }
 
     /// The registry entry of the task `build` makes, whose episode length is `duration_s` of
@@ -674,7 +746,7 @@ impl ReplayView for Quad3d {
     }
 
     fn observation_names(&self) -> Vec<String> {
-        let mut names = base_observation_names(1);
+        let mut names = base_observation_names(self.cfg.action_history);
         if self.task.rays {
             names.extend(numbered("range", NUM_RAYS));
         }

@@ -1,6 +1,7 @@
 //! The [`Airframe`] trait that `waypoints3d` drives, and its quadrotor and tailsitter
 //! implementations.
 
+use super::domain::AirframeScales;
 use super::quadrotor::Quadrotor;
 use super::tailsitter::Tailsitter;
 use crate::config::{Config, VehicleName};
@@ -36,6 +37,11 @@ pub trait Airframe: Send {
     fn rotor_speeds(&self, out: &mut [f32]);
     /// How an action becomes actuator commands (the checkpoint metadata `action_map`).
     fn action_map(&self) -> serde_json::Value;
+    /// Flies the true airframe `scales` from the next [`Airframe::build`] on (the command map
+    /// keeps the nominal constants).
+    fn perturb(&mut self, scales: AirframeScales);
+    /// The nominal weight, N (what wind forces are a fraction of).
+    fn nominal_weight(&self) -> f32;
 }
 
 /// The quadrotor as an [`Airframe`]: holds the rotor commands of the current control step.
@@ -92,6 +98,15 @@ impl Airframe for QuadAirframe {
     fn action_map(&self) -> serde_json::Value {
         self.quad.action_map_json()
     }
+    fn perturb(&mut self, scales: AirframeScales) {
+        if *self.quad.scales() != scales {
+            self.quad = Quadrotor::perturbed(self.quad.config().clone(), scales);
+        }
+    }
+    fn nominal_weight(&self) -> f32 {
+        let c = self.quad.config();
+        c.mass * c.gravity
+    }
 }
 
 impl Airframe for Tailsitter {
@@ -134,6 +149,12 @@ impl Airframe for Tailsitter {
             "actuators": ["left_rotor", "right_rotor", "left_elevon", "right_elevon"],
             "elevons": "deflection = a (actions 2 and 3, in [-1, 1])",
         })
+    }
+    fn perturb(&mut self, scales: AirframeScales) {
+        Tailsitter::perturb(self, scales);
+    }
+    fn nominal_weight(&self) -> f32 {
+        self.config().mass * self.config().gravity
     }
 }
 

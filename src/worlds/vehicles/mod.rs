@@ -3,6 +3,7 @@
 //! through, and the rotor-response model ([`rotors`]). Below the 3D worlds; imports none of them.
 
 pub mod airframe;
+pub mod domain;
 pub mod quadrotor;
 pub mod rotors;
 pub mod scene;

@@ -2,7 +2,8 @@
 //! [`crate::worlds::quad3d`]): constants, rotor state and the forces it puts on a rapier body.
 //! Owns no physics, so every 3D world can fly it.
 
-use crate::config::Quad3dConfig;
+use super::domain::AirframeScales;
+use crate::config::{ActionMapKind, Quad3dConfig};
 use rapier3d::prelude::*;
 
 /// The vehicle: constants, the command-to-RPM map and the rotor state. Owns no physics; it acts
@@ -10,6 +11,8 @@ use rapier3d::prelude::*;
 #[derive(Debug, Clone)]
 pub struct Quadrotor {
     cfg: Quad3dConfig,
+    /// How the true airframe differs from the nominal one of `cfg`.
+    scales: AirframeScales,
     /// Current rotor speeds, RPM.
     pub rpm: [f32; 4],
 }
@@ -17,9 +20,34 @@ pub struct Quadrotor {
 impl Quadrotor {
     /// A vehicle with the constants of `cfg`, rotors at hover speed.
     pub fn new(cfg: Quad3dConfig) -> Quadrotor {
-        let mut q = Quadrotor { cfg, rpm: [0.0; 4] };
+        Quadrotor::perturbed(cfg, AirframeScales::NOMINAL)
+    }
+
+    /// A vehicle whose command map has the nominal constants of `cfg` while its body, rotors and
+    /// motors are those of `cfg` scaled by `scales`; rotors at the nominal hover speed.
+    pub fn perturbed(cfg: Quad3dConfig, scales: AirframeScales) -> Quadrotor {
+        let mut q = Quadrotor {
+            cfg,
+            scales,
+            rpm: [0.0; 4],
+        };
         q.rpm = [q.hover_rpm(); 4];
         q
+    }
+
+    /// How the true airframe differs from the nominal one.
+    pub fn scales(&self) -> &AirframeScales {
+        &self.scales
+    }
+
+    /// The true motors' top speed, RPM (the nominal one scaled by √ of the thrust-to-weight
+    /// scale).
+    pub fn true_max_rpm(&self) -> f32 {
+        if self.scales.thrust_to_weight == 1.0 {
+            self.max_rpm()
+        } else {
+            self.max_rpm() * self.scales.thrust_to_weight.sqrt()
+        }
     }
 
     /// The constants.
@@ -37,10 +65,17 @@ impl Quadrotor {
         self.hover_rpm() * self.cfg.thrust_to_weight.sqrt()
     }
 
-    /// The RPM a command a ∈ [−1, 1] asks for (see the module docs).
+    /// The RPM a command a ∈ [−1, 1] asks for through the configured action map (see the
+    /// module docs), clamped to the true motors' top speed.
     pub fn command_to_rpm(&self, a: f32) -> f32 {
         let a = crate::worlds::clamp_action(Some(a));
-        (self.hover_rpm() * (1.0 + self.cfg.motor_range * a)).clamp(0.0, self.max_rpm())
+        let top = self.true_max_rpm();
+        match self.cfg.action_map {
+            ActionMapKind::RpmAroundHover => {
+                (self.hover_rpm() * (1.0 + self.cfg.motor_range * a)).clamp(0.0, top)
+            }
+            ActionMapKind::ThrustFraction => top * (0.5 * (a + 1.0)).max(0.0).sqrt(),
+        }
     }
 
     /// The rotor commands the rotors can follow over the next control step: unchanged with
@@ -93,15 +128,18 @@ impl Quadrotor {
     /// A dynamic body at `position` with orientation `rotation`, at rest, and its collision box.
     pub fn build(&self, position: Vector, rotation: Rotation) -> (RigidBody, Collider) {
         let c = &self.cfg;
-        super::scene::vehicle_body(position, rotation, c.mass, c.inertia, c.body_half)
+        let (m, j) = (self.scales.mass, self.scales.inertia);
+        let inertia = c.inertia.map(|v| v * j);
+        super::scene::vehicle_body(position, rotation, c.mass * m, inertia, c.body_half)
     }
 
     /// Moves the rotors towards the commanded RPM over one physics step of `dt` seconds (at once
     /// without motor lag), then writes thrust, yaw torque and drag onto `body`, replacing the
     /// forces of the previous step.
     pub fn apply(&mut self, body: &mut RigidBody, rpm_cmd: [f32; 4], dt: f32) {
-        let alpha = if self.cfg.motor_tau > 0.0 {
-            1.0 - (-dt / self.cfg.motor_tau).exp()
+        let tau = self.cfg.motor_tau * self.scales.motor_tau;
+        let alpha = if tau > 0.0 {
+            1.0 - (-dt / tau).exp()
         } else {
             1.0
         };
@@ -114,10 +152,12 @@ impl Quadrotor {
         body.reset_forces(false);
         body.reset_torques(false);
         let mut yaw = 0.0;
+        let km = self.cfg.km * self.scales.torque;
         for (i, r) in self.rotor_positions().iter().enumerate() {
             let w2 = self.rpm[i] * self.rpm[i];
-            body.add_force_at_point(up * (self.cfg.kf * w2), pos + rot * *r, false);
-            yaw += Self::YAW_SIGNS[i] * self.cfg.km * w2;
+            let kf = self.cfg.kf * self.scales.thrust[i];
+            body.add_force_at_point(up * (kf * w2), pos + rot * *r, false);
+            yaw += Self::YAW_SIGNS[i] * km * w2;
         }
         body.add_torque(up * yaw, false);
         let d = self.cfg.drag;

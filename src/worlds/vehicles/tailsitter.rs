@@ -52,6 +52,7 @@
 //! force in the wash (up to 0.3 × weight with both fully deflected). The model still lets it tip
 //! over into wing-borne flight; a larger arena or a speed target would exercise that.
 
+use super::domain::AirframeScales;
 use super::rotors::next_speed;
 use crate::config::TailsitterConfig;
 use rapier3d::prelude::*;
@@ -74,6 +75,9 @@ pub struct Tailsitter {
     pub rpm: [f32; 2],
     /// Elevon deflections (left, right), in [−1, 1].
     pub elevons: [f32; 2],
+    /// How the true airframe differs from the nominal one of `cfg` (the motor-lag scale does not
+    /// apply: the tailsitter's rotors have none).
+    scales: AirframeScales,
 }
 
 /// Sign of each rotor's drag torque about the nose axis (left, right): counter-rotating props.
@@ -86,6 +90,7 @@ impl Tailsitter {
             cfg,
             rpm: [0.0; 2],
             elevons: [0.0; 2],
+            scales: AirframeScales::NOMINAL,
         };
         t.reset();
         t
@@ -94,6 +99,12 @@ impl Tailsitter {
     /// The constants.
     pub fn config(&self) -> &TailsitterConfig {
         &self.cfg
+    }
+
+    /// Flies the true airframe `scales` (body and rotors) while the command map keeps the
+    /// nominal constants.
+    pub fn perturb(&mut self, scales: AirframeScales) {
+        self.scales = scales;
     }
 
     /// Rotors back to hover speed, elevons neutral.
@@ -114,12 +125,21 @@ impl Tailsitter {
 
     /// The RPM a rotor command a ∈ [−1, 1] asks for.
     pub fn command_to_rpm(&self, a: f32) -> f32 {
-        (self.hover_rpm() * (1.0 + self.cfg.motor_range * a)).clamp(0.0, self.max_rpm())
+        let top = if self.scales.thrust_to_weight == 1.0 {
+            self.max_rpm()
+        } else {
+            self.max_rpm() * self.scales.thrust_to_weight.sqrt()
+        };
+        (self.hover_rpm() * (1.0 + self.cfg.motor_range * a)).clamp(0.0, top)
     }
 
     /// Thrust of each rotor (left, right) at its current speed, N.
     pub fn thrusts(&self) -> [f32; 2] {
-        self.rpm.map(|w| self.cfg.kf * w * w)
+        let s = self.scales.thrust;
+        [
+            self.cfg.kf * s[0] * self.rpm[0] * self.rpm[0],
+            self.cfg.kf * s[1] * self.rpm[1] * self.rpm[1],
+        ]
     }
 
     /// Sets the rotors and elevons for the next control step from `action` (left rotor, right
@@ -138,7 +158,9 @@ impl Tailsitter {
     /// The rapier body at `position` with orientation `rotation`, at rest, and its collider.
     pub fn build(&self, position: Vector, rotation: Rotation) -> (RigidBody, Collider) {
         let c = &self.cfg;
-        super::scene::vehicle_body(position, rotation, c.mass, c.inertia, c.body_half)
+        let (m, j) = (self.scales.mass, self.scales.inertia);
+        let inertia = c.inertia.map(|v| v * j);
+        super::scene::vehicle_body(position, rotation, c.mass * m, inertia, c.body_half)
     }
 
     /// Force and torque of rotors, elevons, wing and damping, for body-frame velocity `v` (m/s)
@@ -150,8 +172,9 @@ impl Tailsitter {
         let mut torque = Vector::new(
             c.rotor_offset * (tl - tr),
             0.0,
-            c.km * (ROTOR_TORQUE_SIGNS[0] * self.rpm[0] * self.rpm[0]
-                + ROTOR_TORQUE_SIGNS[1] * self.rpm[1] * self.rpm[1]),
+            c.km * self.scales.torque
+                * (ROTOR_TORQUE_SIGNS[0] * self.rpm[0] * self.rpm[0]
+                    + ROTOR_TORQUE_SIGNS[1] * self.rpm[1] * self.rpm[1]),
         );
         for (i, (t, side)) in [(tl, 1.0f32), (tr, -1.0)].into_iter().enumerate() {
             let f = Vector::new(-c.elevon_gain * self.elevons[i] * t, 0.0, 0.0);
