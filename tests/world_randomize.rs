@@ -9,7 +9,7 @@ use cli_support::{assert_one_clear_line, bin};
 
 use flightschool::config::{ActionMapKind, Config, RandomizeConfig};
 use flightschool::worlds::vehicles::quadrotor::Quadrotor;
-use flightschool::worlds::{kind, make_world, World};
+use flightschool::worlds::{kind, make_world};
 
 /// A hover3d config with `randomize`, started in the air at (0, 0, 1) (no ground contact).
 fn hover_config(randomize: RandomizeConfig) -> Config {
