@@ -4,7 +4,8 @@
 //! Gymnasium-style interface, vectorised by [`worlds::VecEnv`]), [`policy`] (candle
 //! actor-critics) and [`algos`] (REINFORCE, A2C, PPO) → the update loop in [`train`], which
 //! logs [`metrics`], writes [`checkpoint`]s and learning curves. [`eval`] runs held-out
-//! episodes; [`export`] writes a policy as ONNX or C; [`sweep`] runs grids of runs with
+//! episodes; [`control`] holds the classical baseline (a cascaded PID) and [`robustness`] flies
+//! a policy or it through a grid of perturbed airframes; [`export`] writes a policy as ONNX or C; [`sweep`] runs grids of runs with
 //! statistics; [`memory`] refuses a config whose run would not fit before anything is built.
 //!
 //! A run from Rust:
@@ -26,6 +27,7 @@ pub mod checkpoint;
 pub mod cli;
 pub(crate) mod commands;
 pub mod config;
+pub mod control;
 pub mod eval;
 pub mod export;
 pub(crate) mod fsio;
@@ -34,6 +36,7 @@ pub mod metrics;
 pub mod parallel;
 pub mod policy;
 pub(crate) mod progress;
+pub mod robustness;
 pub(crate) mod run_dir;
 pub mod snapshot;
 pub(crate) mod spaces;

@@ -20,8 +20,10 @@ const LAYERS: &[&[&str]] = &[
     &["tabular"],
     // the run directory, the memory estimate (needs the worlds), policy export
     &["run_dir", "memory", "export"],
-    // algorithms and pictures
-    &["algos", "viz"],
+    // the robustness grid (flies checkpoints and controllers through eval, draws its chart)
+    &["robustness"],
+    // algorithms, pictures and the classical controllers
+    &["algos", "viz", "control"],
     // held-out evaluation, checkpoints
     &["eval", "checkpoint"],
     // the metrics log

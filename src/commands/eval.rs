@@ -9,18 +9,24 @@ use std::path::PathBuf;
 
 /// Arguments of `eval`.
 #[derive(Debug, clap::Args)]
+#[command(group = clap::ArgGroup::new("baseline").args(["random", "controller"]).multiple(false))]
 pub struct EvalArgs {
-    /// The checkpoint (omit with --random).
-    #[arg(required_unless_present = "random")]
+    /// The checkpoint (omit with --random or --controller).
+    #[arg(required_unless_present_any = ["random", "controller"])]
     pub checkpoint: Option<PathBuf>,
     /// Evaluate a uniformly random policy instead (the baseline), in the world of --config.
     #[arg(long, conflicts_with = "checkpoint")]
     pub random: bool,
-    /// With --random: the config whose world to use (default: the embedded default).
-    #[arg(long, requires = "random")]
+    /// Fly a classical controller instead, in the world of --config: `pid` (a cascaded PID for
+    /// hover3d, navigate3d and mission3d, tuned for the nominal airframe; it ignores obstacles).
+    #[arg(long, value_name = "NAME", value_parser = clap::builder::PossibleValuesParser::new(crate::control::CONTROLLERS), conflicts_with_all = ["checkpoint", "random"])]
+    pub controller: Option<String>,
+    /// With --random or --controller: the config whose world to use (default: the embedded
+    /// default).
+    #[arg(long, requires = "baseline")]
     pub config: Option<PathBuf>,
-    /// With --random: override a config value (repeatable).
-    #[arg(long = "set", value_name = "SECTION.KEY=VALUE", requires = "random")]
+    /// With --random or --controller: override a config value (repeatable).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE", requires = "baseline")]
     pub set: Vec<String>,
     /// Episodes to run.
     #[arg(long, default_value_t = 200)]
@@ -89,6 +95,16 @@ pub fn run(args: EvalArgs) -> Result<()> {
             }
             (config, report)
         }
+        None if args.controller.is_some() => {
+            let config = crate::memory::load_config(args.config.as_deref(), &args.set)?;
+            let pid = crate::control::Pid::new(&config, crate::control::PidGains::default())?;
+            if let Some(html) = &args.replay {
+                let mut act = pid.clone().into_actor();
+                write_replay(html, &config, &mut act, &opts, "PID controller", args.json)?;
+            }
+            let results = crate::eval::run_episodes_with(&config, &opts, &mut pid.into_actor())?;
+            (config, crate::eval::summarise(&results, &opts))
+        }
         None => {
             let config = crate::memory::load_config(args.config.as_deref(), &args.set)?;
             if let Some(html) = &args.replay {
@@ -108,6 +124,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
             config.env.name.as_str(),
             if args.random {
                 "random policy"
+            } else if args.controller.is_some() {
+                "PID controller"
             } else if args.stochastic {
                 "stochastic"
             } else {
