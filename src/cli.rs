@@ -14,6 +14,7 @@ pub use crate::commands::mc_study::McStudyArgs;
 pub use crate::commands::probe::ProbeArgs;
 /// The header line of the CSV that `probe` writes.
 pub use crate::commands::probe::HEADER as PROBE_HEADER;
+pub use crate::commands::robustness::RobustnessArgs;
 pub use crate::commands::rollout::RolloutArgs;
 pub use crate::commands::sweep::SweepArgs;
 pub use crate::commands::train::TrainArgs;
@@ -53,6 +54,10 @@ pub enum Command {
     /// it reached the last leg, distances to the last waypoint, closest obstacle approach,
     /// final speed and position).
     Probe(ProbeArgs),
+    /// Fly a checkpoint and/or the PID controller through a grid of perturbed airframes (mass,
+    /// thrust, latency, motor lag, sensor noise, wind, combined) on held-out episodes; print the
+    /// table and write CSV, JSON and an SVG chart.
+    Robustness(RobustnessArgs),
     /// Reproduce the Monte Carlo study of "Using Monte-Carlo Reinforcement Learning to Train a Drone
     /// Simulation within a 2D PyGame Environment" on targets2d (Figures 1 and 2, with a summary).
     McStudy(McStudyArgs),
@@ -71,5 +76,6 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Sweep(args) => commands::sweep::run(args),
         Command::McStudy(args) => commands::mc_study::run(args),
         Command::Probe(args) => commands::probe::run(args),
+        Command::Robustness(args) => commands::robustness::run(args),
     }
 }

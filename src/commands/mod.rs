@@ -9,6 +9,7 @@ pub mod export;
 pub mod inspect;
 pub mod mc_study;
 pub mod probe;
+pub mod robustness;
 pub mod rollout;
 pub mod sweep;
 pub mod train;

@@ -450,7 +450,10 @@ mod tests {
         for map in ["rpm_around_hover", "thrust_fraction"] {
             let c = config(
                 "[env]\nname = \"hover3d\"\n",
-                &[&format!("quad3d.action_map=\"{map}\""), "quad3d.motor_range=0.3"],
+                &[
+                    &format!("quad3d.action_map=\"{map}\""),
+                    "quad3d.motor_range=0.3",
+                ],
             );
             let af = Airframe::nominal(&c.quad3d);
             let q = Quadrotor::new(c.quad3d.clone());
