@@ -492,11 +492,12 @@ mod tests {
         pid.act(&obs, &mut a);
         assert!(a.iter().all(|&x| x > 0.0), "{a:?}");
         assert!(a[2] + a[3] > a[0] + a[1], "{a:?}");
-        // Target to the left (+y): roll left side up: rotors 0, 3 above 1, 2.
+        // Target to the left (+y): tilt the thrust left, i.e. roll right side up: rotors 1, 2
+        // above 0, 3.
         obs[pid.layout.goal_error[0]] = 0.0;
         obs[pid.layout.goal_error[1]] = 0.2;
         pid.act(&obs, &mut a);
-        assert!(a[0] + a[3] > a[1] + a[2], "{a:?}");
+        assert!(a[1] + a[2] > a[0] + a[3], "{a:?}");
     }
 
     #[test]
