@@ -173,3 +173,13 @@ fn bad_input_gets_one_clear_line() {
     assert_one_clear_line(&out, &["--controller pid", "targets2d"]);
     assert!(!dir.join("robustness-pid").exists());
 }
+
+#[test]
+fn the_help_names_every_condition() {
+    let out = bin().args(["robustness", "--help"]).output().unwrap();
+    assert_ok(&out);
+    let help = String::from_utf8_lossy(&out.stdout);
+    for c in flightschool::robustness::CONDITIONS {
+        assert!(help.contains(&format!("\"{}\"", c.name)), "{}", c.name);
+    }
+}

@@ -66,7 +66,10 @@ pub fn run(args: RobustnessArgs) -> Result<()> {
         None => conditions.first().copied(),
     };
     let mut sources = Vec::new();
-    for path in &args.checkpoints {
+    for (i, path) in args.checkpoints.iter().enumerate() {
+        if args.checkpoints[..i].contains(path) {
+            bail!("{}: the checkpoint is given twice", path.display());
+        }
         sources.push(Source::checkpoint(path)?);
     }
     if args.controller.is_some() {

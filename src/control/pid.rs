@@ -80,7 +80,7 @@ impl Default for PidGains {
         PidGains {
             kp_xy: 4.0,
             kd_xy: 3.2,
-            ki_xy: 1.0,
+            ki_xy: 3.0,
             kp_z: 6.0,
             kd_z: 4.0,
             ki_z: 4.0,
