@@ -13,7 +13,8 @@
 //!    collective thrust is m·(a_z + g) divided by the body z axis' vertical component.
 //! 3. **Attitude → torque.** The geometric attitude error of “Geometric tracking control of a
 //!    quadrotor UAV on SE(3)” (Lee, Leok, McClamroch): e_R = ½·(R_dᵀR − RᵀR_d)^∨, and
-//!    τ = J·(−k_att·e_R − k_rate·ω) with J the inertia.
+//!    τ = J·(−k_att·e_R − k_rate·ω − k_i,att·∫e_R) on roll and pitch with J the inertia (the
+//!    clamped integral absorbs a steady torque such as unequal rotors'); yaw is rate-damped.
 //! 4. **Mixer.** Collective and torques become four rotor thrusts through the X layout (motor 0
 //!    front-left, 1 front-right, 2 back-right, 3 back-left; yaw reaction signs +, −, +, −). The
 //!    attitude's differential thrust has priority: when a rotor would leave the thrust range the
@@ -28,7 +29,7 @@
 //! follows any action-history length, and it ignores obstacles and range readings (it flies
 //! straight at the current goal; `navigate3d` obstacles in the way are hit).
 //!
-//! Its only state per world is the integral. A world's state starts afresh when the world starts
+//! Its only state per world is the integrals. A world's state starts afresh when the world starts
 //! a new episode, which it sees in the observation: every episode starts with an all-zero action
 //! history, and the history's newest entry otherwise repeats the controller's own last (clamped)
 //! command, which is never exactly all zeros.
@@ -68,6 +69,11 @@ pub struct PidGains {
     pub k_att: f32,
     /// Body-rate damping on roll and pitch, 1/s.
     pub k_rate: f32,
+    /// Attitude integral gain on roll and pitch (absorbs a steady torque, e.g. from rotors of
+    /// unequal thrust), 1/s³.
+    pub ki_att: f32,
+    /// Largest angular acceleration the attitude integral may contribute, rad/s².
+    pub max_integral_att: f32,
     /// Yaw-rate damping, 1/s.
     pub k_yaw_rate: f32,
     /// Share of the rotors' thrust range the yaw damping may use (yaw is the weakest axis and
@@ -91,6 +97,8 @@ impl Default for PidGains {
             max_tilt_deg: 30.0,
             k_att: 40.0,
             k_rate: 9.0,
+            ki_att: 10.0,
+            max_integral_att: 20.0,
             k_yaw_rate: 4.0,
             yaw_share: 0.2,
         }
@@ -221,6 +229,8 @@ impl Airframe {
 struct WorldState {
     /// ∫ goal error dt per world axis, m·s.
     integral: [f32; 3],
+    /// ∫ attitude error dt about body x and y, rad·s.
+    attitude_integral: [f32; 2],
     /// The last command sent, clamped as the world clamps it.
     last: [f32; 4],
     /// Whether the collective was at its top (+1) or bottom (−1) bound last step.
@@ -373,9 +383,15 @@ impl Pid {
             0.5 * (e_mat(0, 2) - e_mat(2, 0)),
             0.5 * (e_mat(1, 0) - e_mat(0, 1)),
         ];
+        if g.ki_att > 0.0 {
+            let limit = g.max_integral_att / g.ki_att;
+            for (i, e) in state.attitude_integral.iter_mut().zip(e_r) {
+                *i = (*i + e * af.dt).clamp(-limit, limit);
+            }
+        }
         let alpha = [
-            -g.k_att * e_r[0] - g.k_rate * w[0],
-            -g.k_att * e_r[1] - g.k_rate * w[1],
+            -g.k_att * e_r[0] - g.k_rate * w[0] - g.ki_att * state.attitude_integral[0],
+            -g.k_att * e_r[1] - g.k_rate * w[1] - g.ki_att * state.attitude_integral[1],
             -g.k_yaw_rate * w[2],
         ];
         let tau = [
