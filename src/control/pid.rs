@@ -474,10 +474,7 @@ mod tests {
             let af = Airframe::nominal(&c.quad3d);
             let q = Quadrotor::new(c.quad3d.clone());
             for a in [-0.9f32, -0.3, 0.0, 0.4, 0.95] {
-                let rpm = match c.quad3d.action_map {
-                    ActionMapKind::RpmAroundHover => q.command_to_rpm(a),
-                    ActionMapKind::ThrustFraction => af.max_rpm * ((a + 1.0) / 2.0).sqrt(),
-                };
+                let rpm = q.command_to_rpm(a);
                 let back = af.action_for(af.kf * rpm * rpm);
                 assert!((back - a).abs() < 1e-4, "{map}: {a} -> {back}");
             }
@@ -550,6 +547,46 @@ mod tests {
             assert!(e.contains("--controller pid") && e.contains(name), "{e}");
             assert_eq!(e.lines().count(), 1);
         }
+    }
+
+    #[test]
+    fn it_reads_the_observation_by_name() {
+        let c = config(
+            "[env]\nname = \"mission3d\"\n",
+            &["quad3d.action_history=8"],
+        );
+        let pid = Pid::new(&c, PidGains::default()).unwrap();
+        assert_eq!(pid.layout.last_action, [18, 19, 20, 21]);
+        assert_eq!(pid.layout.obs_dim, crate::worlds::make_world(&c).obs_dim());
+    }
+
+    /// Mean success of 32 held-out hover3d episodes flown by the PID under `sets`.
+    fn hover_success(sets: &[&str]) -> f64 {
+        let c = config("[env]\nname = \"hover3d\"\n", sets);
+        let opts = EvalOptions {
+            episodes: 32,
+            seed: 3,
+            ..EvalOptions::default()
+        };
+        let mut act = Pid::new(&c, PidGains::default()).unwrap().into_actor();
+        let results = run_episodes_with(&c, &opts, &mut act).unwrap();
+        summarise(&results, &opts).success_rate
+    }
+
+    #[test]
+    fn it_carries_a_heavy_weak_late_noisy_airframe_in_a_wind() {
+        let success = hover_success(&[
+            "quad3d.action_map=\"thrust_fraction\"",
+            "randomize.mass=[1.2, 1.2]",
+            "randomize.thrust=[0.9, 0.9]",
+            "randomize.latency_steps=[1, 1]",
+            "quad3d.motor_tau=0.05",
+            "randomize.position_noise=[0.005, 0.005]",
+            "randomize.velocity_noise=[0.01, 0.01]",
+            "randomize.angular_velocity_noise=[0.05, 0.05]",
+            "randomize.wind=[0.05, 0.05]",
+        ]);
+        assert!(success >= 0.9, "{success}");
     }
 
     #[test]
