@@ -6,9 +6,10 @@ yaw manoeuvres, seeded random sequences with motor lag, a heavier airframe with 
 an off-centre start), it runs
 `flightschool rollout --env hover3d --set ... --actions FILE.json`, which prints every step's
 observation, rebuilds the start state from the reset observation (position = target -
-goal_error; level and at rest; `quad3d.hover.air_start_fraction = 1` for the air starts), flies the same actions in quadrotor.py from the same config,
-builds the observation the same way fly.py does, and requires every step's observation to agree
-with rapier's within the tolerances below. It exits 1 when any case disagrees, 2 on bad input.
+goal_error; level and at rest; `quad3d.hover.air_start_fraction = 1` for the air starts),
+flies the same actions in quadrotor.py from the same config, builds the observation the same way
+fly.py does, and requires every step's observation to agree with rapier's within the tolerances
+below. It exits 1 when any case disagrees, 2 on bad input.
 
 Usage: python3 tests/sim2sim/agreement.py [--bin target/release/flightschool] [--verbose]
 """
@@ -180,7 +181,12 @@ def main():
     worst_all = {t: {g: 0.0 for g in GROUPS} for t in TOLERANCE}
     with tempfile.TemporaryDirectory(prefix="flightschool-agreement-") as tmp:
         for name, overrides, hover, seed, actions, tol in cases():
-            data = rollout(args.bin, overrides, hover, seed, actions, pathlib.Path(tmp))
+            try:
+                data = rollout(args.bin, overrides, hover, seed, actions, pathlib.Path(tmp))
+            except (RuntimeError, json.JSONDecodeError) as e:
+                print(f"FAIL {name}: {e}")
+                failed += 1
+                continue
             rapier = np.array([s["obs"] for s in data["steps"]], dtype=np.float64)
             ended = [t for t, s in enumerate(data["steps"])
                      if s["terminated"][0] or s["truncated"][0]]

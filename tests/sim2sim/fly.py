@@ -15,8 +15,12 @@ any condition's success rate is below --min-success, 2 on bad input.
 
 Usage:
   python tests/sim2sim/fly.py --onnx policy.onnx [--episodes 100] [--seed 0] [--json out.json]
-      [--conditions nominal,mass0.8,...] [--min-success 0.95] [--pid]
-  python tests/sim2sim/fly.py --pid            # the PID alone, on the default airframe
+      [--conditions nominal,mass0.8,...] [--min-success 0.95 [--judge nominal,...]] [--pid]
+  python tests/sim2sim/fly.py --pid [--checkpoint run/final.safetensors]
+      # the PID alone, on the default airframe or the checkpoint's
+
+The observation's action history holds the policy's own clamped actions, newest first (zeros
+at reset); under latency the newest ones have not reached the rotors yet.
 
 Conditions are names from the table below, or custom ones written as `key=value` pairs joined by
 `+` (keys: mass, thrust, latency, tau, pos_noise, vel_noise, rate_noise, wind), e.g.
@@ -35,7 +39,8 @@ import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from quadrotor import (  # noqa: E402
-    ActionMap, Airframe, ModelError, QuadBatch, checkpoint_facts, load_onnx_metadata)
+    ActionMap, Airframe, ModelError, QuadBatch, checkpoint_facts, load_onnx_metadata,
+    load_safetensors_metadata)
 
 # Sensor noise of the `noise` condition: position (m), velocity (m/s), body rate (rad/s).
 NOISE = {"pos_noise": 0.005, "vel_noise": 0.01, "rate_noise": 0.05}
@@ -67,7 +72,7 @@ def describe(p):
     if "thrust" in p:
         parts.append(f"kf x{p['thrust']:g}")
     if p.get("latency"):
-        parts.append(f"latency {p['latency']} step")
+        parts.append(f"latency {p['latency']} step" + ("s" if p["latency"] > 1 else ""))
     if "tau" in p:
         parts.append(f"motor tau {p['tau']:g} s")
     if any(k in p for k in NOISE):
@@ -313,11 +318,12 @@ def fly(policy, air, amap, observer, conditions, episodes, seed, rk4=1):
 
 def table(label, results):
     """The results as printed rows."""
+    w = max([12] + [len(r["condition"]) for r in results])
     lines = [f"{label}",
-             f"  {'condition':<12} {'success':>8} {'median final':>13} {'crash':>7} "
+             f"  {'condition':<{w}} {'success':>8} {'median final':>13} {'crash':>7} "
              f"{'timeout':>8}  perturbation"]
     for r in results:
-        lines.append(f"  {r['condition']:<12} {100 * r['success']:>7.0f}% "
+        lines.append(f"  {r['condition']:<{w}} {100 * r['success']:>7.0f}% "
                      f"{100 * r['median_final_distance_m']:>10.1f} cm "
                      f"{100 * r['crash']:>6.0f}% {100 * r['timeout']:>7.0f}%  {r['description']}")
     return "\n".join(lines)
@@ -332,9 +338,14 @@ def main(argv=None):
                         help="comma-separated condition names or key=value+... (default: all)")
     parser.add_argument("--min-success", type=float,
                         help="exit 1 when any condition's success rate is below this (0..1)")
+    parser.add_argument("--judge",
+                        help="comma-separated conditions --min-success applies to (default: all)")
     parser.add_argument("--json", help="write the results here")
     parser.add_argument("--pid", action="store_true",
                         help="also fly the built-in PID (alone without --onnx)")
+    parser.add_argument("--checkpoint",
+                        help="without --onnx: a .safetensors checkpoint whose embedded config "
+                             "(airframe, task, command map) the PID flies")
     parser.add_argument("--pid-map", choices=["rpm_around_hover", "thrust_fraction"],
                         help="the PID's command map (default: the policy's, or the config's)")
     parser.add_argument("--rk4-substeps", type=int, default=1,
@@ -350,7 +361,16 @@ def main(argv=None):
                              f"{args.min_success}")
         if not args.onnx and not args.pid:
             raise ModelError("expected --onnx FILE, --pid, or both")
+        if args.checkpoint and args.onnx:
+            raise ModelError("--checkpoint: only without --onnx (the ONNX model carries the "
+                             "config)")
         conditions = parse_conditions(args.conditions)
+        judge = {c for c, _ in conditions}
+        if args.judge is not None:
+            judge = {j.strip() for j in args.judge.split(",") if j.strip()}
+            unknown = judge - {c for c, _ in conditions}
+            if unknown:
+                raise ModelError(f"--judge: {', '.join(sorted(unknown))} not among --conditions")
         flights = []
         if args.onnx:
             meta, sess = load_onnx_metadata(args.onnx)
@@ -361,10 +381,12 @@ def main(argv=None):
                 raise ModelError(f"{args.onnx}: input shape {inputs} does not match the "
                                  f"{len(names)} observation names")
             flights.append((f"policy {args.onnx}", OnnxPolicy(sess), observer, amap))
+        elif args.checkpoint:
+            meta = load_safetensors_metadata(args.checkpoint)
+            air, amap, _ = checkpoint_facts(meta, args.checkpoint)
         else:
             air = Airframe({}, "defaults")
             amap = ActionMap.from_airframe(air)
-            observer = None
         if args.pid:
             pid_names = (["goal_error_x", "goal_error_y", "goal_error_z"]
                          + [f"rotation_{i}" for i in range(9)]
@@ -395,7 +417,7 @@ def main(argv=None):
         judged = label.startswith("policy") or not args.onnx
         if args.min_success is not None and judged:
             failed += [f"{label}: {r['condition']} {100 * r['success']:.0f}%" for r in results
-                       if r["success"] < args.min_success]
+                       if r["condition"] in judge and r["success"] < args.min_success]
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
         print(f"wrote {args.json}")

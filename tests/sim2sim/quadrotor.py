@@ -23,8 +23,9 @@ episode. Sensor noise and action latency belong to the loop around the simulator
 The ground is a floor at z = body half height: the body cannot sink below it, and while it
 touches it with less upward thrust than its weight it is held at rest and level (friction holds
 it against the wind). This is much simpler than rapier's contact solver (a box with friction and
-a little penetration), and is only meant for take-off from rest and for a crashed drone lying
-still; it differs from rapier's contact by well under a millimetre at take-off.
+a little penetration, whose catch of the 1 mm drop at the start leaves a small spin), and is
+only meant for take-off from rest and for a crashed drone lying still; over the 2 s take-off of
+agreement.py it stays within 1.5 mm and 3.6 mm/s of rapier.
 """
 
 import json
