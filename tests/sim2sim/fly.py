@@ -186,13 +186,18 @@ class OnnxPolicy:
 
 class PidPolicy:
     """A cascaded controller on the same (noisy) observation: position PD with an integral on
-    every axis (the altitude one carries a mass or thrust error, the horizontal ones a wind), a
-    thrust vector limited to 30 degrees of tilt, a geometric attitude controller on SO(3) (Lee,
-    Leok and McClamroch, "Geometric tracking control of a quadrotor UAV on SE(3)") with yaw held
-    at 0, and the exact rotor mix. It knows only the nominal airframe."""
+    every axis (the altitude one carries a mass or thrust error, the horizontal ones a wind;
+    integrated only within I_ZONE m and V_ZONE m/s, so the climb does not wind it up), a thrust
+    vector limited to 30 degrees of tilt, a geometric attitude controller on SO(3) (Lee, Leok and
+    McClamroch, "Geometric tracking control of a quadrotor UAV on SE(3)") with yaw held at 0,
+    and the exact rotor mix. It knows only the nominal airframe. The gains were tuned in this
+    simulator for the Crazyflie under one step of latency plus a 0.05 s motor lag together (a
+    stiffer attitude loop, KR = 100, loses that case); with the thrust_fraction map it holds
+    99-100% in every condition of fly.py, with rpm_around_hover's +-10% it lacks the authority
+    for +-20% of mass or thrust."""
 
-    KP, KD, KI, I_ZONE = 4.0, 3.2, 1.5, 0.2
-    KR, KW = 100.0, 14.0
+    KP, KD, KI, I_ZONE, V_ZONE = 4.0, 3.2, 3.0, 1.0, 0.3
+    KR, KW = 50.0, 12.0
     MAX_TILT = math.radians(30.0)
 
     def __init__(self, air, amap, control_dt):
@@ -215,9 +220,9 @@ class PidPolicy:
         w = np.stack([get("angvel", i) for i in range(3)], 1)
         r = np.stack([np.stack([get("rotation", (a, b)) for b in range(3)], 1)
                       for a in range(3)], 1)
-        # Conditional integration (only near the target, so the climb does not wind it up),
-        # bounded to 0.3 g of correction.
-        near = np.abs(e) < self.I_ZONE
+        # Conditional integration (only within I_ZONE of the target and below V_ZONE, so the
+        # climb does not wind it up), bounded to 0.3 g of correction.
+        near = (np.abs(e) < self.I_ZONE) & (np.abs(v) < self.V_ZONE)
         bound = 0.3 * self.air.gravity / self.KI
         self.integral = np.clip(self.integral + np.where(near, e, 0.0) * self.dt, -bound, bound)
         air = self.air
