@@ -12,6 +12,7 @@ fly.py does, and requires every step's observation to agree with rapier's within
 below. It exits 1 when any case disagrees, 2 on bad input.
 
 Usage: python3 tests/sim2sim/agreement.py [--bin target/release/flightschool] [--verbose]
+       [--thrust-fraction]
 """
 
 import argparse
@@ -114,10 +115,18 @@ AIR = {"spawn_xy": 0.0, "air_start_fraction": 1.0}
 AIR_OFF_CENTRE = {"spawn_xy": 1.0, "air_start_fraction": 1.0}
 
 
-def cases():
-    """(name, quad3d overrides, quad3d.hover overrides, seed, actions, tolerance)."""
+def cases(thrust_fraction=False):
+    """(name, quad3d overrides, quad3d.hover overrides, seed, actions, tolerance); with
+    `thrust_fraction` also a case flown through that command map."""
     hover = [[0.0] * 4] * STEPS
-    return [
+    extra = []
+    if thrust_fraction:
+        # Hover is a = 2/thrust_to_weight - 1 under this map.
+        a0 = 2.0 / Airframe({}).thrust_to_weight - 1.0
+        extra.append(("thrust_fraction map", {"action_map": "thrust_fraction"}, AIR, 6,
+                      manoeuvre(seeded([[a0] * 4] * STEPS, 10, 0.05), [(50, ROLL, 0.1, 3)]),
+                      "air"))
+    return extra + [
         ("ground take-off", {}, GROUND, 0, takeoff(60), "ground"),
         ("roll, then pitch", {}, AIR, 1,
          manoeuvre(hover, [(5, ROLL, 0.1, 3), (40, PITCH, 0.1, 3)]), "air"),
@@ -172,6 +181,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--bin", default=str(ROOT / "target" / "release" / "flightschool"))
     parser.add_argument("--verbose", action="store_true", help="print where each worst error is")
+    parser.add_argument("--thrust-fraction", action="store_true",
+                        help="also fly a case through quad3d.action_map = thrust_fraction")
     args = parser.parse_args()
     if not pathlib.Path(args.bin).exists():
         print(f"error: --bin {args.bin}: no such file (build with cargo build --release)",
@@ -180,7 +191,7 @@ def main():
     failed = 0
     worst_all = {t: {g: 0.0 for g in GROUPS} for t in TOLERANCE}
     with tempfile.TemporaryDirectory(prefix="flightschool-agreement-") as tmp:
-        for name, overrides, hover, seed, actions, tol in cases():
+        for name, overrides, hover, seed, actions, tol in cases(args.thrust_fraction):
             try:
                 data = rollout(args.bin, overrides, hover, seed, actions, pathlib.Path(tmp))
             except (RuntimeError, json.JSONDecodeError) as e:
@@ -216,7 +227,7 @@ def main():
     for t, w in worst_all.items():
         print(f"worst, {t} cases: " + ", ".join(f"{g} {v:.2e}" for g, v in w.items())
               + " (tolerances " + ", ".join(f"{v:g}" for v in TOLERANCE[t].values()) + ")")
-    print(f"agreement: {len(cases()) - failed} passed, {failed} failed")
+    print(f"agreement: {len(cases(args.thrust_fraction)) - failed} passed, {failed} failed")
     return 1 if failed else 0
 
 
