@@ -232,3 +232,62 @@ fn bad_ranges_are_refused_with_the_key() {
         assert_one_clear_line(&out, &needles);
     }
 }
+
+#[test]
+fn a_ramped_vector_of_worlds_restores_its_episodes_in_progress_exactly() {
+    use flightschool::snapshot::Snapshot;
+    use flightschool::worlds::VecEnv;
+    use rand::{Rng, SeedableRng};
+    let mut config = hover_config(RandomizeConfig {
+        mass: [0.8, 1.2],
+        latency_steps: [0, 2],
+        position_noise: [0.0, 0.01],
+        wind: [0.0, 0.1],
+        gust: [0.0, 0.05],
+        ramp_steps: 1000,
+        ..RandomizeConfig::default()
+    });
+    config.quad3d.hover.duration_s = 1.0;
+    let make = || VecEnv::new((0..3).map(|_| make_world(&config)).collect(), 42);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    let mut actions = || -> Vec<f32> { (0..12).map(|_| rng.random_range(-1.0f32..1.0)).collect() };
+    let mut a = make();
+    for t in 0..200u64 {
+        a.set_randomize_strength(config.randomize.strength_at(t * 3));
+        a.step(&actions());
+    }
+    let mut state = Snapshot::new();
+    a.save_state(&mut state, "env.");
+    let mut b = make();
+    assert!(b.restore_state(&state, "env.").unwrap(), "replay differs");
+    for t in 200..400u64 {
+        let s = config.randomize.strength_at(t * 3);
+        a.set_randomize_strength(s);
+        b.set_randomize_strength(s);
+        let act = actions();
+        a.step(&act);
+        b.step(&act);
+        let bits = |e: &VecEnv| e.obs.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a), bits(&b), "step {t}");
+    }
+}
+
+#[test]
+fn the_ramp_narrows_every_range_towards_nominal() {
+    let full = RandomizeConfig {
+        mass: [0.8, 1.2],
+        latency_steps: [0, 2],
+        wind: [0.0, 0.1],
+        ramp_steps: 100,
+        ..RandomizeConfig::default()
+    };
+    assert_eq!(full.strength_at(0), 0.0);
+    assert_eq!(full.strength_at(50), 0.5);
+    assert_eq!(full.strength_at(100), 1.0);
+    let half = full.at_strength(0.5);
+    assert!((half.mass[0] - 0.9).abs() < 1e-6 && (half.mass[1] - 1.1).abs() < 1e-6);
+    assert_eq!(half.latency_steps, [0, 1]);
+    assert!((half.wind[1] - 0.05).abs() < 1e-6);
+    assert_eq!(full.at_strength(0.0).mass, [1.0, 1.0]);
+    assert_eq!(full.at_strength(1.0), full);
+}

@@ -55,6 +55,10 @@ pub struct RandomizeConfig {
     pub gust: [f32; 2],
     /// Correlation time of the gusts, s.
     pub gust_time_s: f32,
+    /// Training only: every range widens linearly from the nominal value to its full width over
+    /// the first `ramp_steps` env steps (a curriculum; 0 = full width from the start).
+    /// Evaluation always draws from the full ranges.
+    pub ramp_steps: u64,
 }
 
 impl Default for RandomizeConfig {
@@ -75,6 +79,7 @@ impl Default for RandomizeConfig {
             wind: [0.0, 0.0],
             gust: [0.0, 0.0],
             gust_time_s: 0.5,
+            ramp_steps: 0,
         }
     }
 }
@@ -84,6 +89,46 @@ impl RandomizeConfig {
     /// per episode.
     pub fn enabled(&self) -> bool {
         *self != RandomizeConfig::default()
+    }
+
+    /// How wide the ranges are after `env_steps` of training: from 0 (nominal) to 1 (full)
+    /// over `ramp_steps`.
+    pub fn strength_at(&self, env_steps: u64) -> f32 {
+        if self.ramp_steps == 0 || env_steps >= self.ramp_steps {
+            1.0
+        } else {
+            (env_steps as f64 / self.ramp_steps as f64) as f32
+        }
+    }
+
+    /// The section with every range narrowed towards its nominal value to `strength` (0:
+    /// nominal, 1: unchanged): what an episode draws from during the ramp.
+    pub fn at_strength(&self, strength: f32) -> RandomizeConfig {
+        if strength >= 1.0 {
+            return self.clone();
+        }
+        let s = strength.max(0.0);
+        let scale = |[lo, hi]: [f32; 2]| [1.0 + s * (lo - 1.0), 1.0 + s * (hi - 1.0)];
+        let add = |[lo, hi]: [f32; 2]| [s * lo, s * hi];
+        let steps = |v: u32| (s * v as f32).round() as u32;
+        RandomizeConfig {
+            mass: scale(self.mass),
+            inertia: scale(self.inertia),
+            thrust: scale(self.thrust),
+            torque: scale(self.torque),
+            rotor_asymmetry: add(self.rotor_asymmetry),
+            thrust_to_weight: scale(self.thrust_to_weight),
+            motor_tau: scale(self.motor_tau),
+            latency_steps: [steps(self.latency_steps[0]), steps(self.latency_steps[1])],
+            position_noise: add(self.position_noise),
+            velocity_noise: add(self.velocity_noise),
+            angular_velocity_noise: add(self.angular_velocity_noise),
+            attitude_noise: add(self.attitude_noise),
+            wind: add(self.wind),
+            gust: add(self.gust),
+            gust_time_s: self.gust_time_s,
+            ramp_steps: self.ramp_steps,
+        }
     }
 
     /// Checks the ranges into `c`; `world` is the run's world, refused with a non-default

@@ -180,6 +180,8 @@ impl<'a> Run<'a> {
     /// evaluation), the periodic state, the progress bar.
     fn update(&mut self) -> Result<()> {
         let progress = self.lp.env_steps as f64 / self.config.train.total_steps as f64;
+        let strength = self.config.randomize.strength_at(self.lp.env_steps);
+        self.env.set_randomize_strength(strength);
         let update = self
             .algo
             .update(&mut self.env, &mut self.policy, &mut self.rng, progress)?;

@@ -125,6 +125,9 @@ pub trait World: Send {
     fn target(&self) -> Option<[f32; 3]> {
         None
     }
+    /// How wide the `[randomize]` ranges are for the episodes reset from now on (0: nominal, 1:
+    /// full, the default): training's curriculum. Worlds without randomisation ignore it.
+    fn set_randomize_strength(&mut self, _strength: f32) {}
 }
 
 /// One action component as the worlds read it: clamped to [−1, 1]; missing or non-finite

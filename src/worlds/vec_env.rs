@@ -82,6 +82,10 @@ pub struct VecEnv {
     episode_actions: Vec<Vec<f32>>,
     /// Seeds of the worlds to reset at the end of the current step (`None` between steps).
     pending_resets: Vec<Option<u64>>,
+    /// The `[randomize]` strength episodes are reset with from now on (1 = full).
+    strength: f32,
+    /// The strength each world's episode in progress was reset with.
+    episode_strengths: Vec<f32>,
 }
 
 impl VecEnv {
@@ -115,6 +119,8 @@ impl VecEnv {
             episode_seeds: vec![0; n],
             episode_actions: vec![Vec::new(); n],
             pending_resets: vec![None; n],
+            strength: 1.0,
+            episode_strengths: vec![1.0; n],
         };
         for i in 0..n {
             let s = env.rng.random::<u64>();
@@ -151,6 +157,7 @@ impl VecEnv {
     /// Starts world `i`'s episode log: its reset seed, no actions yet.
     fn begin_episode_log(&mut self, i: usize, seed: u64) {
         self.episode_seeds[i] = seed;
+        self.episode_strengths[i] = self.strength;
         self.episode_actions[i].clear();
     }
 
@@ -261,6 +268,18 @@ impl VecEnv {
         });
     }
 
+    /// Sets how wide the `[randomize]` ranges are for the episodes reset from now on (training's
+    /// curriculum, [`crate::config::RandomizeConfig::strength_at`]); episodes in progress keep
+    /// theirs.
+    pub fn set_randomize_strength(&mut self, strength: f32) {
+        if strength != self.strength {
+            self.strength = strength;
+            for w in &mut self.worlds {
+                w.set_randomize_strength(strength);
+            }
+        }
+    }
+
     /// Episodes finished since the last call.
     pub fn take_finished(&mut self) -> Vec<EpisodeRecord> {
         std::mem::take(&mut self.finished)
@@ -293,6 +312,13 @@ impl VecEnv {
         let sums: Vec<f32> = self.term_sums.iter().flatten().copied().collect();
         s.put(&format!("{prefix}term_sums"), &sums);
         s.put(&format!("{prefix}obs"), &self.obs);
+        if self.episode_strengths.iter().any(|&v| v != 1.0) || self.strength != 1.0 {
+            s.put(
+                &format!("{prefix}episode_strengths"),
+                &self.episode_strengths,
+            );
+            s.put(&format!("{prefix}strength"), &[self.strength]);
+        }
     }
 
     /// Continues from a [`VecEnv::save_state`] of a vector of the same worlds: restores the
@@ -318,8 +344,16 @@ impl VecEnv {
                 key("episode_actions")
             );
         }
+        let (strengths, strength) = if s.contains(&key("episode_strengths")) {
+            let strength = s.get_len::<f32>(&key("strength"), 1)?[0];
+            (s.get_len::<f32>(&key("episode_strengths"), n)?, strength)
+        } else {
+            (vec![1.0; n], 1.0)
+        };
         let mut start = 0usize;
         for i in 0..n {
+            self.strength = strengths[i];
+            self.worlds[i].set_randomize_strength(strengths[i]);
             self.reset_episode(i, seeds[i]);
             let end = start + counts[i] as usize;
             for action in actions[start..end].chunks(w) {
@@ -333,6 +367,8 @@ impl VecEnv {
             self.term_sums[i]
                 .copy_from_slice(&sums[i * MAX_REWARD_TERMS..(i + 1) * MAX_REWARD_TERMS]);
         }
+        self.strength = f32::NAN;
+        self.set_randomize_strength(strength);
         self.rng = s.get_rng(&key("rng"))?;
         self.finished.clear();
         let exact = self

@@ -85,6 +85,7 @@ pub struct Waypoints3d {
     history: Vec<f32>,
     randomize: RandomizeConfig,
     perturbation: Perturbation,
+    strength: f32,
     episode_seed: u64,
     delay: ActionDelay,
     noise: SensorNoise,
@@ -123,6 +124,7 @@ impl Waypoints3d {
             history: vec![0.0; 4 * cfg_history],
             randomize: RandomizeConfig::default(),
             perturbation: Perturbation::NOMINAL,
+            strength: 1.0,
             episode_seed: 0,
             delay: ActionDelay::new(0),
             noise: SensorNoise::new(Default::default(), 0),
@@ -237,6 +239,10 @@ impl World for Waypoints3d {
         Some(Waypoints3d::target(self).to_array())
     }
 
+    fn set_randomize_strength(&mut self, strength: f32) {
+        self.strength = strength;
+    }
+
     fn obs_dim(&self) -> usize {
         HEAD_DIM + self.history.len() + self.airframe.rotor_count()
     }
@@ -251,7 +257,11 @@ impl World for Waypoints3d {
 
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
         self.episode_seed = seed;
-        self.perturbation = Perturbation::draw(&self.randomize, seed);
+        self.perturbation = if self.strength >= 1.0 {
+            Perturbation::draw(&self.randomize, seed)
+        } else {
+            Perturbation::draw(&self.randomize.at_strength(self.strength), seed)
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let j = self.cfg.start_jitter;
         let mut start = self.cfg.start;

@@ -335,6 +335,7 @@ pub struct Quad3d {
     /// The last `action_history` actions, newest first, flattened.
     history: Vec<f32>,
     perturbation: Perturbation,
+    strength: f32,
     episode_seed: u64,
     delay: ActionDelay,
     noise: SensorNoise,
@@ -362,6 +363,7 @@ impl Quad3d {
             goal_index: 0,
             history,
             perturbation: Perturbation::NOMINAL,
+            strength: 1.0,
             episode_seed: 0,
             delay: ActionDelay::new(0),
             noise: SensorNoise::new(Default::default(), 0),
@@ -582,8 +584,16 @@ impl World for Quad3d {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let p = self.draw_spawn(&mut rng);
         self.episode_seed = seed;
-        self.perturbation = Perturbation::draw(&self.randomize, seed);
+        self.perturbation = if self.strength >= 1.0 {
+            Perturbation::draw(&self.randomize, seed)
+        } else {
+            Perturbation::draw(&self.randomize.at_strength(self.strength), seed)
+        };
         self.reset_to(p, obs);
+    }
+
+    fn set_randomize_strength(&mut self, strength: f32) {
+        self.strength = strength;
     }
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
