@@ -259,7 +259,7 @@ def fly(policy, air, amap, observer, conditions, episodes, seed, rk4=1):
     pos = np.tile(pos, (c, 1))
     col = lambda key, default: np.repeat(  # noqa: E731
         [float(p.get(key, default)) for _, p in conditions], episodes)
-    mass, thrust, tau = col("mass", 1.0), col("thrust", 1.0), col("tau", air.motor_tau)
+    mass, thrust, tau = col("mass", 1.0), col("thrust", 1.0), col("tau", 0.0)
     latency = col("latency", 0).astype(int)
     sigma = np.stack([col(k, 0.0) for k in NOISE], 1)
     wind_rng = np.random.default_rng([seed, 2])
