@@ -5,8 +5,9 @@
 //! 1. **Position → acceleration.** a = k_p·e − k_d·v + k_i·∫e, with e the goal error and v the
 //!    velocity (world frame); the integral runs on altitude (and, with a smaller gain, on the
 //!    horizontal error, which a steady wind needs), only while the error is within
-//!    [`PidGains::integral_zone`] and the collective is not saturated in the error's direction
-//!    (anti-windup), and its share of the acceleration is clamped.
+//!    [`PidGains::integral_zone_z`] (horizontally [`PidGains::integral_zone_xy`]) and the
+//!    collective is not saturated in the error's direction (anti-windup), and its share of the
+//!    acceleration is clamped.
 //! 2. **Acceleration → attitude and collective.** The thrust must point along a + g·ẑ; its tilt
 //!    from vertical is limited to [`PidGains::max_tilt_deg`]; the desired body z axis is that
 //!    direction, the heading is kept (yaw is only damped: no task asks for one), and the
