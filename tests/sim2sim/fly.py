@@ -9,7 +9,8 @@ level; reach `[quad3d.hover].target`; `duration_s` long; success = within `succe
 the target for the last `success_hold_s`; lost = tilt > `max_tilt_deg` or out of the bounds.
 
 It flies every condition (one perturbation of the true airframe or of the loop around it; the
-command map keeps the nominal constants), all episodes of all conditions batched through one
+command map keeps the nominal constants; the motors respond at once unless a condition sets
+`tau`, whatever the config's `motor_tau`, as `flightschool robustness` does), all episodes of all conditions batched through one
 onnxruntime call per control step, prints a table and optionally writes JSON. It exits 1 when
 any condition's success rate is below --min-success, 2 on bad input.
 
