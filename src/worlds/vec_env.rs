@@ -273,10 +273,15 @@ impl VecEnv {
     /// theirs.
     pub fn set_randomize_strength(&mut self, strength: f32) {
         if strength != self.strength {
-            self.strength = strength;
-            for w in &mut self.worlds {
-                w.set_randomize_strength(strength);
-            }
+            self.give_every_world_strength(strength);
+        }
+    }
+
+    /// Sets the strength of every world, and of the episodes reset from now on.
+    fn give_every_world_strength(&mut self, strength: f32) {
+        self.strength = strength;
+        for w in &mut self.worlds {
+            w.set_randomize_strength(strength);
         }
     }
 
@@ -367,8 +372,7 @@ impl VecEnv {
             self.term_sums[i]
                 .copy_from_slice(&sums[i * MAX_REWARD_TERMS..(i + 1) * MAX_REWARD_TERMS]);
         }
-        self.strength = f32::NAN;
-        self.set_randomize_strength(strength);
+        self.give_every_world_strength(strength);
         self.rng = s.get_rng(&key("rng"))?;
         self.finished.clear();
         let exact = self

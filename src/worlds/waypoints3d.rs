@@ -23,10 +23,10 @@
 //!
 //! [`Waypoints3dReward`]: crate::config::Waypoints3dReward
 
-use super::quad3d::{base_observation_names, HEAD_DIM, ROTOR_NAMES};
+use super::quad3d::{base_observation_names, write_goal_relative, HEAD_DIM, ROTOR_NAMES};
 use super::registry::steps_of;
 use super::vehicles::airframe::{make_airframe, Airframe};
-use super::vehicles::domain::{ActionDelay, Disturbance, Perturbation, SensorNoise};
+use super::vehicles::domain::{Disturbance, EpisodeDomain};
 use super::vehicles::scene::{ground_scene, in_contact};
 use super::view::numbered;
 use super::{
@@ -83,12 +83,7 @@ pub struct Waypoints3d {
     max_steps: u32,
     /// The last `action_history` actions, newest first, flattened.
     history: Vec<f32>,
-    randomize: RandomizeConfig,
-    perturbation: Perturbation,
-    strength: f32,
-    episode_seed: u64,
-    delay: ActionDelay,
-    noise: SensorNoise,
+    domain: EpisodeDomain,
     disturbance: Option<Disturbance>,
 }
 
@@ -97,7 +92,7 @@ impl Waypoints3d {
     pub fn new(config: &Config) -> Waypoints3d {
         let mut w = Waypoints3d::with_airframe(config.waypoints3d.clone(), make_airframe(config));
         if config.randomize.enabled() {
-            w.randomize = config.randomize.clone();
+            w.domain = EpisodeDomain::new(config.randomize.clone());
             let mut obs = vec![0.0; w.obs_dim()];
             w.reset(0, &mut obs);
         }
@@ -122,12 +117,7 @@ impl Waypoints3d {
             steps: 0,
             max_steps,
             history: vec![0.0; 4 * cfg_history],
-            randomize: RandomizeConfig::default(),
-            perturbation: Perturbation::NOMINAL,
-            strength: 1.0,
-            episode_seed: 0,
-            delay: ActionDelay::new(0),
-            noise: SensorNoise::new(Default::default(), 0),
+            domain: EpisodeDomain::new(RandomizeConfig::default()),
             disturbance: None,
         };
         let mut obs = vec![0.0; w.obs_dim()];
@@ -174,13 +164,12 @@ impl Waypoints3d {
     /// target at `target` (for tests and demos).
     /// The episode flies the current perturbation (nominal unless [`World::reset`] drew one).
     pub fn reset_to(&mut self, position: Vector, target: Vector, seed: u64, obs: &mut [f32]) {
-        self.airframe.perturb(self.perturbation.airframe);
+        self.airframe.perturb(self.domain.perturbation().airframe);
         self.airframe.reset();
         self.scene = Scene::new(self.airframe.as_ref(), position);
         let weight = self.airframe.nominal_weight();
-        self.disturbance = Disturbance::new(&self.perturbation, weight, self.episode_seed);
-        self.delay = ActionDelay::new(self.perturbation.latency);
-        self.noise = SensorNoise::new(self.perturbation.noise, self.episode_seed);
+        self.disturbance = self.domain.disturbance(weight);
+        self.domain.restart();
         self.rng = ChaCha8Rng::seed_from_u64(seed);
         self.picked = 0;
         self.steps = 0;
@@ -214,18 +203,12 @@ impl Waypoints3d {
     fn write_obs(&mut self, obs: &mut [f32]) {
         let b = &self.scene.physics.bodies[self.scene.body];
         let r = *b.rotation();
-        let e = self.target - b.translation();
-        let (x, y, z) = (r * Vector::X, r * Vector::Y, r * Vector::Z);
-        let v = b.linvel();
-        let w = r.inverse() * b.angvel();
-        let mut head = [
-            e.x, e.y, e.z, x.x, y.x, z.x, x.y, y.y, z.y, x.z, y.z, z.z, v.x, v.y, v.z, w.x, w.y,
-            w.z,
+        let head = [
+            self.target - b.translation(),
+            b.linvel(),
+            r.inverse() * b.angvel(),
         ];
-        self.noise.apply(&mut head);
-        obs[..HEAD_DIM].copy_from_slice(&head);
-        let speeds_at = HEAD_DIM + self.history.len();
-        obs[HEAD_DIM..speeds_at].copy_from_slice(&self.history);
+        let speeds_at = write_goal_relative(obs, head, r, &self.history, &mut self.domain.noise);
         self.airframe.rotor_speeds(&mut obs[speeds_at..]);
     }
 }
@@ -240,7 +223,7 @@ impl World for Waypoints3d {
     }
 
     fn set_randomize_strength(&mut self, strength: f32) {
-        self.strength = strength;
+        self.domain.set_strength(strength);
     }
 
     fn obs_dim(&self) -> usize {
@@ -256,12 +239,7 @@ impl World for Waypoints3d {
     }
 
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
-        self.episode_seed = seed;
-        self.perturbation = if self.strength >= 1.0 {
-            Perturbation::draw(&self.randomize, seed)
-        } else {
-            Perturbation::draw(&self.randomize.at_strength(self.strength), seed)
-        };
+        self.domain.draw(seed);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let j = self.cfg.start_jitter;
         let mut start = self.cfg.start;
@@ -278,7 +256,7 @@ impl World for Waypoints3d {
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
         let a: [f32; 4] = std::array::from_fn(|i| clamp_action(action.get(i).copied()));
-        self.airframe.command(&self.delay.pass(a));
+        self.airframe.command(&self.domain.delay.pass(a));
         let dt = self.scene.physics.integration_parameters.dt;
         let substeps = (self.airframe.physics_hz() / self.airframe.control_hz()).max(1);
         let mut grounded = false;

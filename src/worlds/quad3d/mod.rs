@@ -49,7 +49,7 @@ pub use mission::mission3d;
 pub use navigate::navigate3d;
 
 use super::registry::steps_of;
-use super::vehicles::domain::{ActionDelay, Disturbance, Perturbation, SensorNoise};
+use super::vehicles::domain::{Disturbance, EpisodeDomain, Perturbation, SensorNoise};
 use super::vehicles::quadrotor::{QuadState, Quadrotor};
 use super::vehicles::scene::{ground_scene, in_contact};
 use super::view::numbered;
@@ -328,17 +328,12 @@ pub enum Spawn {
 /// A quadrotor world: the vehicle in a [`QuadSim`], driven by a [`TaskSpec`].
 pub struct Quad3d {
     cfg: Quad3dConfig,
-    randomize: RandomizeConfig,
+    domain: EpisodeDomain,
     task: TaskSpec,
     sim: QuadSim,
     goal_index: usize,
     /// The last `action_history` actions, newest first, flattened.
     history: Vec<f32>,
-    perturbation: Perturbation,
-    strength: f32,
-    episode_seed: u64,
-    delay: ActionDelay,
-    noise: SensorNoise,
     steps: u32,
     within: u32,
     hold_steps: u32,
@@ -357,16 +352,11 @@ impl Quad3d {
         let history = vec![0.0; 4 * cfg.action_history];
         let mut w = Quad3d {
             cfg,
-            randomize: RandomizeConfig::default(),
+            domain: EpisodeDomain::new(RandomizeConfig::default()),
             task,
             sim,
             goal_index: 0,
             history,
-            perturbation: Perturbation::NOMINAL,
-            strength: 1.0,
-            episode_seed: 0,
-            delay: ActionDelay::new(0),
-            noise: SensorNoise::new(Default::default(), 0),
             steps: 0,
             within: 0,
             hold_steps,
@@ -379,7 +369,7 @@ impl Quad3d {
     /// The world with episodes drawn under `randomize` (the `[randomize]` section), reset
     /// from seed 0.
     pub fn randomized(mut self, randomize: RandomizeConfig) -> Quad3d {
-        self.randomize = randomize;
+        self.domain = EpisodeDomain::new(randomize);
         let mut obs = vec![0.0; self.obs_dim()];
         self.reset(0, &mut obs);
         self
@@ -387,7 +377,7 @@ impl Quad3d {
 
     /// What the current episode perturbs.
     pub fn perturbation(&self) -> &Perturbation {
-        &self.perturbation
+        self.domain.perturbation()
     }
 
     /// The task.
@@ -423,11 +413,10 @@ impl Quad3d {
             &self.task.obstacles,
             position,
             Rotation::IDENTITY,
-            &self.perturbation,
-            self.episode_seed,
+            self.domain.perturbation(),
+            self.domain.seed(),
         );
-        self.delay = ActionDelay::new(self.perturbation.latency);
-        self.noise = SensorNoise::new(self.perturbation.noise, self.episode_seed);
+        self.domain.restart();
         self.goal_index = 0;
         self.history.fill(0.0);
         self.steps = 0;
@@ -499,35 +488,9 @@ impl Quad3d {
     fn write_obs(&mut self, obs: &mut [f32]) {
         let s = self.sim.state();
         let e = self.goal() - s.position;
-        let x = s.rotation * Vector::X;
-        let y = s.rotation * Vector::Y;
-        let z = s.rotation * Vector::Z;
-        let w = s.angvel_body();
-        let head = [
-            e.x,
-            e.y,
-            e.z,
-            x.x,
-            y.x,
-            z.x,
-            x.y,
-            y.y,
-            z.y,
-            x.z,
-            y.z,
-            z.z,
-            s.velocity.x,
-            s.velocity.y,
-            s.velocity.z,
-            w.x,
-            w.y,
-            w.z,
-        ];
-        let mut head = head;
-        self.noise.apply(&mut head);
-        obs[..HEAD_DIM].copy_from_slice(&head);
-        let rays_at = HEAD_DIM + self.history.len();
-        obs[HEAD_DIM..rays_at].copy_from_slice(&self.history);
+        let head = [e, s.velocity, s.angvel_body()];
+        let rays_at =
+            write_goal_relative(obs, head, s.rotation, &self.history, &mut self.domain.noise);
         if self.task.rays {
             let range = self.cfg.ray_range;
             for (o, d) in obs[rays_at..rays_at + NUM_RAYS]
@@ -583,22 +546,17 @@ impl World for Quad3d {
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let p = self.draw_spawn(&mut rng);
-        self.episode_seed = seed;
-        self.perturbation = if self.strength >= 1.0 {
-            Perturbation::draw(&self.randomize, seed)
-        } else {
-            Perturbation::draw(&self.randomize.at_strength(self.strength), seed)
-        };
+        self.domain.draw(seed);
         self.reset_to(p, obs);
     }
 
     fn set_randomize_strength(&mut self, strength: f32) {
-        self.strength = strength;
+        self.domain.set_strength(strength);
     }
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
         let a: [f32; 4] = std::array::from_fn(|i| super::clamp_action(action.get(i).copied()));
-        let collided = self.sim.step_commands(&self.delay.pass(a));
+        let collided = self.sim.step_commands(&self.domain.delay.pass(a));
         self.history.rotate_right(4);
         self.history[..4].copy_from_slice(&a);
         self.steps += 1;
@@ -694,6 +652,32 @@ pub const ROTOR_NAMES: [&str; 4] = [
     "rotor 2 (back right)",
     "rotor 3 (back left)",
 ];
+
+/// Writes the goal-relative start of a 3D world's observation into `obs` (the fields
+/// [`base_observation_names`] names): the goal error, the rotation matrix of `rotation` row by
+/// row, the velocity and the body angular velocity (`[error, velocity, angvel_body]`), each read
+/// through `noise`, then the action `history`. Returns where the world's own fields begin.
+pub(crate) fn write_goal_relative(
+    obs: &mut [f32],
+    [e, v, w]: [Vector; 3],
+    rotation: Rotation,
+    history: &[f32],
+    noise: &mut SensorNoise,
+) -> usize {
+    let (x, y, z) = (
+        rotation * Vector::X,
+        rotation * Vector::Y,
+        rotation * Vector::Z,
+    );
+    let mut head = [
+        e.x, e.y, e.z, x.x, y.x, z.x, x.y, y.y, z.y, x.z, y.z, z.z, v.x, v.y, v.z, w.x, w.y, w.z,
+    ];
+    noise.apply(&mut head);
+    obs[..HEAD_DIM].copy_from_slice(&head);
+    let end = HEAD_DIM + history.len();
+    obs[HEAD_DIM..end].copy_from_slice(history);
+    end
+}
 
 /// Names of the goal-relative head of a 3D world's observation (quadrotor tasks and
 /// `waypoints3d`), followed by an action history of `history` actions of 4 values, newest first:

@@ -1,6 +1,7 @@
 //! Domain randomisation of the 3D worlds (`[randomize]`): what one episode draws about the
 //! airframe it flies ([`AirframeScales`]), the action latency ([`ActionDelay`]), the sensor noise
-//! ([`SensorNoise`]) and the wind ([`Disturbance`]).
+//! ([`SensorNoise`]) and the wind ([`Disturbance`]); [`EpisodeDomain`] is what a world keeps of
+//! it from reset to reset.
 //!
 //! Every draw comes from generators seeded by the episode's seed (one stream per concern, each
 //! salted differently), so an episode replays exactly from its seed and its actions — which is
@@ -44,6 +45,16 @@ pub struct AirframeScales {
 }
 
 impl AirframeScales {
+    /// The true motors' top speed for a nominal top speed `nominal_max` (scaled by √ of the
+    /// thrust-to-weight scale; exactly `nominal_max` when it is 1).
+    pub fn top_speed(&self, nominal_max: f32) -> f32 {
+        if self.thrust_to_weight == 1.0 {
+            nominal_max
+        } else {
+            nominal_max * self.thrust_to_weight.sqrt()
+        }
+    }
+
     /// The nominal airframe.
     pub const NOMINAL: AirframeScales = AirframeScales {
         mass: 1.0,
@@ -195,6 +206,72 @@ impl Perturbation {
         } else {
             parts.join(", ")
         }
+    }
+}
+
+/// What a 3D world keeps of `[randomize]`: the section, the curriculum's strength, and the
+/// current episode's seed, perturbation, delay line and sensor noise.
+#[derive(Debug, Clone)]
+pub struct EpisodeDomain {
+    randomize: RandomizeConfig,
+    strength: f32,
+    seed: u64,
+    perturbation: Perturbation,
+    /// The current episode's action latency.
+    pub delay: ActionDelay,
+    /// The current episode's sensor noise.
+    pub noise: SensorNoise,
+}
+
+impl EpisodeDomain {
+    /// Episodes drawn under `randomize` at full strength; nominal until the first
+    /// [`EpisodeDomain::draw`].
+    pub fn new(randomize: RandomizeConfig) -> EpisodeDomain {
+        EpisodeDomain {
+            randomize,
+            strength: 1.0,
+            seed: 0,
+            perturbation: Perturbation::NOMINAL,
+            delay: ActionDelay::new(0),
+            noise: SensorNoise::new(NoiseLevels::default(), 0),
+        }
+    }
+
+    /// Sets how wide the ranges are for the episodes drawn from now on (the curriculum).
+    pub fn set_strength(&mut self, strength: f32) {
+        self.strength = strength;
+    }
+
+    /// Draws the perturbation of the episode reset from `seed`.
+    pub fn draw(&mut self, seed: u64) {
+        self.seed = seed;
+        self.perturbation = if self.strength >= 1.0 {
+            Perturbation::draw(&self.randomize, seed)
+        } else {
+            Perturbation::draw(&self.randomize.at_strength(self.strength), seed)
+        };
+    }
+
+    /// Starts the current perturbation's episode afresh: an empty delay line and the noise
+    /// stream from its start.
+    pub fn restart(&mut self) {
+        self.delay = ActionDelay::new(self.perturbation.latency);
+        self.noise = SensorNoise::new(self.perturbation.noise, self.seed);
+    }
+
+    /// The current episode's perturbation.
+    pub fn perturbation(&self) -> &Perturbation {
+        &self.perturbation
+    }
+
+    /// The seed of the current episode (which seeds its noise and gusts).
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// The current episode's wind on a vehicle of nominal weight `weight` N, if any.
+    pub fn disturbance(&self, weight: f32) -> Option<Disturbance> {
+        Disturbance::new(&self.perturbation, weight, self.seed)
     }
 }
 

@@ -43,11 +43,7 @@ impl Quadrotor {
     /// The true motors' top speed, RPM (the nominal one scaled by √ of the thrust-to-weight
     /// scale).
     pub fn true_max_rpm(&self) -> f32 {
-        if self.scales.thrust_to_weight == 1.0 {
-            self.max_rpm()
-        } else {
-            self.max_rpm() * self.scales.thrust_to_weight.sqrt()
-        }
+        self.scales.top_speed(self.max_rpm())
     }
 
     /// The constants.

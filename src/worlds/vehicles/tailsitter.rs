@@ -125,11 +125,7 @@ impl Tailsitter {
 
     /// The RPM a rotor command a ∈ [−1, 1] asks for.
     pub fn command_to_rpm(&self, a: f32) -> f32 {
-        let top = if self.scales.thrust_to_weight == 1.0 {
-            self.max_rpm()
-        } else {
-            self.max_rpm() * self.scales.thrust_to_weight.sqrt()
-        };
+        let top = self.scales.top_speed(self.max_rpm());
         (self.hover_rpm() * (1.0 + self.cfg.motor_range * a)).clamp(0.0, top)
     }
 
