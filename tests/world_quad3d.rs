@@ -7,7 +7,8 @@ use flightschool::worlds::quad3d::{
     hover::hover3d_task, hover3d, mission3d, navigate3d, ray_directions, Quad3d, QuadSim,
     BASE_OBS_DIM, NUM_RAYS, REWARD_TERMS,
 };
-use flightschool::worlds::vehicles::quadrotor::Quadrotor;
+use flightschool::worlds::vehicles::fleet::Fleet;
+use flightschool::worlds::vehicles::quadrotor::{QuadState, Quadrotor};
 use flightschool::worlds::{Outcome, World};
 use rapier3d::prelude::{Rotation, Vector};
 
@@ -123,13 +124,14 @@ fn roll_acceleration_matches_the_torque_over_inertia() {
     let (hi, lo) = (q.command_to_rpm(0.1), q.command_to_rpm(-0.1));
     let lever = cfg.arm / std::f32::consts::SQRT_2;
     let torque = 2.0 * cfg.kf * (hi * hi - lo * lo) * lever;
-    let mut sim = sim_at(&cfg, &[], Vector::new(0.0, 0.0, 1.0));
+    let mut q = q;
+    let body = q.build(Vector::new(0.0, 0.0, 1.0), Rotation::IDENTITY);
+    let mut fleet = Fleet::new(cfg.gravity, cfg.physics_hz, &[], vec![body]);
     // One physics step only: 1/240 s.
     let dt = 1.0 / cfg.physics_hz as f32;
-    let body = &mut sim.physics.bodies[sim.drone];
-    sim.vehicle.apply(body, [hi, lo, lo, hi], dt);
-    sim.physics.step();
-    let alpha = sim.state().angvel_body().x / dt;
+    q.apply(fleet.body_mut(0), [hi, lo, lo, hi], dt);
+    fleet.step();
+    let alpha = QuadState::of(fleet.body(0)).angvel_body().x / dt;
     let want = torque / cfg.inertia[0];
     assert!(
         (alpha - want).abs() / want < 0.02,
@@ -144,10 +146,10 @@ fn motor_lag_follows_a_first_order_response() {
         ..Quad3dConfig::default()
     };
     let mut sim = sim_at(&cfg, &[], Vector::new(0.0, 0.0, 2.0));
-    let start = sim.vehicle.rpm[0];
-    let target = sim.vehicle.command_to_rpm(1.0);
+    let start = sim.vehicle().rpm[0];
+    let target = sim.vehicle().command_to_rpm(1.0);
     sim.step_commands(&[1.0; 4]); // 1/30 s
-    let frac = (sim.vehicle.rpm[0] - start) / (target - start);
+    let frac = (sim.vehicle().rpm[0] - start) / (target - start);
     let want = 1.0 - (-1.0f32 / 30.0 / 0.05).exp();
     assert!((frac - want).abs() < 1e-3, "{frac} vs {want}");
 }
@@ -241,7 +243,7 @@ fn range_readings_match_the_distance_to_a_known_box() {
     assert_eq!(w.obs_dim(), BASE_OBS_DIM + NUM_RAYS);
     let mut obs = vec![0.0; w.obs_dim()];
     w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
-    let range = w.sim().vehicle.config().ray_range;
+    let range = w.sim().vehicle().config().ray_range;
     let rays = &obs[BASE_OBS_DIM..];
     let dirs = ray_directions();
     assert_eq!(dirs[0], Vector::X);

@@ -196,13 +196,13 @@ fn rate_limited_rotors_never_change_more_than_the_limit() {
         ..Quad3dConfig::default()
     };
     let mut sim = QuadSim::new(&qcfg, &[], Vector::new(0.0, 0.0, 1.0), Rotation::IDENTITY);
-    let limit = qcfg.rotor_rate_limit * sim.vehicle.hover_rpm();
+    let limit = qcfg.rotor_rate_limit * sim.vehicle().hover_rpm();
     let mut at_limit = 0;
     for _ in 0..60 {
-        let before = sim.vehicle.rpm;
+        let before = sim.vehicle().rpm;
         let a: [f32; 4] = std::array::from_fn(|_| rng.random_range(-1.0..=1.0));
         sim.step_commands(&a);
-        for (b, w) in before.iter().zip(sim.vehicle.rpm) {
+        for (b, w) in before.iter().zip(sim.vehicle().rpm) {
             let d = (w - b).abs();
             assert!(d <= limit * (1.0 + 1e-5), "quad changed {d} > {limit}");
             at_limit += (d > 0.99 * limit) as u32;

@@ -5,6 +5,7 @@
 //! build it, what a replay draws of it ([`ReplayView`]), its memory footprint, its episode
 //! length, its trajectory plot and its observation's field names.
 
+pub mod group;
 pub mod planar;
 pub mod quad3d;
 pub mod registry;
@@ -14,6 +15,7 @@ pub mod view;
 pub mod waypoints3d;
 
 pub use crate::spaces::ActionSpace;
+pub use group::WorldGroup;
 pub use registry::{kind, WorldKind};
 pub use vec_env::{EpisodeRecord, VecEnv};
 pub use view::{ReplayView, TrajectoryPlot, ViewSample};
@@ -93,7 +95,7 @@ impl Info {
 }
 
 /// The result of one step.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Step {
     /// Reward of the transition.
     pub reward: f32,

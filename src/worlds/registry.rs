@@ -10,8 +10,11 @@
 //! `validate` call and an `EnvName` variant with its name), and one line in [`kind`] below.
 
 use super::view::{ReplayView, TrajectoryPlot};
-use super::World;
+use super::{World, WorldGroup};
 use crate::config::{Config, EnvName};
+
+/// Builds this many worlds of one kind that share their physics.
+pub type MakeGroup = fn(&Config, usize) -> Box<dyn WorldGroup>;
 
 /// Everything the program asks of one world kind.
 #[derive(Clone, Copy)]
@@ -19,6 +22,9 @@ pub struct WorldKind {
     /// Builds one world of this kind from the config, as a replay can view it (training uses
     /// it as a plain [`World`], see [`WorldKind::make_world`]).
     pub make: fn(&Config) -> Box<dyn ReplayView>,
+    /// Builds this many worlds of this kind sharing their physics, for worlds that can (the 3D
+    /// worlds: one rapier world per group); `None` steps each world alone.
+    pub group: Option<MakeGroup>,
     /// Memory one world holds once built, reset and stepped, KB (measured; see
     /// `memory::estimate::world_bytes`).
     pub footprint_kb: f64,

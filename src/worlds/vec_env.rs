@@ -8,7 +8,8 @@
 //! Episode seeds come from the vector's own seeded generator, drawn in world order, so a run is
 //! the same whether the worlds step on one thread or many.
 
-use super::{make_world, ActionSpace, Info, Outcome, Step, World, MAX_REWARD_TERMS};
+use super::group::{Separate, WorldGroup};
+use super::{kind, make_world, ActionSpace, Info, Outcome, Step, World, MAX_REWARD_TERMS};
 use crate::config::Config;
 use crate::parallel::Lanes;
 use crate::snapshot::Snapshot;
@@ -16,15 +17,15 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
 
-/// A world, its observation row and its pending reset seed (if its episode ended).
-type ResetItem<'a> = ((&'a mut Box<dyn World>, &'a mut [f32]), &'a mut Option<u64>);
-
-/// One world's share of a vectorised step: the world, its observation row, its step result
-/// and its action.
-type WorkItem<'a> = (
-    ((&'a mut Box<dyn World>, &'a mut [f32]), &'a mut Step),
-    &'a [f32],
-);
+/// One group's share of a vectorised step: the group, its observation rows, its step results,
+/// its actions and its worlds' pending reset seeds.
+struct GroupItem<'a> {
+    group: &'a mut Box<dyn WorldGroup>,
+    obs: &'a mut [f32],
+    steps: &'a mut [Step],
+    actions: &'a [f32],
+    resets: &'a mut [Option<u64>],
+}
 
 /// One finished episode.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,9 +59,12 @@ impl EpisodeRecord {
     }
 }
 
-/// A batch of worlds of one kind.
+/// A batch of worlds of one kind, held in groups that step together (one per lane for the 3D
+/// worlds, one per world otherwise).
 pub struct VecEnv {
-    worlds: Vec<Box<dyn World>>,
+    groups: Vec<Box<dyn WorldGroup>>,
+    /// Number of worlds.
+    len: usize,
     obs_dim: usize,
     action_space: ActionSpace,
     /// Current observations, `num_envs × obs_dim`, row-major.
@@ -89,14 +93,26 @@ pub struct VecEnv {
 }
 
 impl VecEnv {
-    /// Wraps `worlds` (all of one kind) and resets each from seeds drawn from `seed`.
+    /// Wraps `worlds` (all of one kind, each stepping alone) and resets each from seeds drawn
+    /// from `seed`.
     pub fn new(worlds: Vec<Box<dyn World>>, seed: u64) -> VecEnv {
-        assert!(!worlds.is_empty(), "a VecEnv needs at least one world");
-        let obs_dim = worlds[0].obs_dim();
-        let action_space = worlds[0].action_space();
-        let n = worlds.len();
+        let groups = worlds
+            .into_iter()
+            .map(|w| Box::new(Separate(vec![w])) as Box<dyn WorldGroup>)
+            .collect();
+        VecEnv::grouped(groups, seed)
+    }
+
+    /// Wraps `groups` (worlds of one kind) and resets each world, in group order, from seeds
+    /// drawn from `seed`.
+    pub fn grouped(groups: Vec<Box<dyn WorldGroup>>, seed: u64) -> VecEnv {
+        let n: usize = groups.iter().map(|g| g.len()).sum();
+        assert!(n > 0, "a VecEnv needs at least one world");
+        let obs_dim = groups[0].obs_dim();
+        let action_space = groups[0].action_space();
         let mut env = VecEnv {
-            worlds,
+            groups,
+            len: n,
             obs_dim,
             action_space,
             obs: vec![0.0; n * obs_dim],
@@ -130,27 +146,50 @@ impl VecEnv {
     }
 
     /// `num_envs` worlds of the kind `config` names, reset from episode seeds drawn from `seed`
-    /// (as [`VecEnv::new`]) and stepped across `lanes` (`None`: on the calling thread). Every
-    /// `VecEnv` the program builds from a config is built here.
+    /// (as [`VecEnv::new`]) and stepped across `lanes` (`None`: on the calling thread). Worlds
+    /// that can share their physics form one group per lane. Every `VecEnv` the program builds
+    /// from a config is built here.
     pub fn from_config(
         config: &Config,
         num_envs: usize,
         seed: u64,
         lanes: Option<Arc<Lanes>>,
     ) -> VecEnv {
-        let worlds = (0..num_envs).map(|_| make_world(config)).collect();
-        let env = VecEnv::new(worlds, seed);
+        let threads = lanes.as_ref().map_or(1, |l| l.threads());
+        let env = match kind(config.env.name).group {
+            Some(make_group) => {
+                let n = num_envs.max(1);
+                let k = threads.clamp(1, n);
+                let groups = (0..k)
+                    .map(|g| make_group(config, n * (g + 1) / k - n * g / k))
+                    .collect();
+                VecEnv::grouped(groups, seed)
+            }
+            None => VecEnv::new((0..num_envs).map(|_| make_world(config)).collect(), seed),
+        };
         match lanes {
             Some(lanes) => env.with_lanes(lanes),
             None => env,
         }
     }
 
+    /// The group holding world `i`, and `i`'s index in it.
+    fn locate(&self, mut i: usize) -> (usize, usize) {
+        for (g, group) in self.groups.iter().enumerate() {
+            if i < group.len() {
+                return (g, i);
+            }
+            i -= group.len();
+        }
+        panic!("world index out of range")
+    }
+
     /// Starts world `i`'s next episode from `seed` (writing its first observation), and starts
     /// its episode log.
     fn reset_episode(&mut self, i: usize, seed: u64) {
         let d = self.obs_dim;
-        self.worlds[i].reset(seed, &mut self.obs[i * d..(i + 1) * d]);
+        let (g, j) = self.locate(i);
+        self.groups[g].reset(j, seed, &mut self.obs[i * d..(i + 1) * d]);
         self.begin_episode_log(i, seed);
     }
 
@@ -175,7 +214,12 @@ impl VecEnv {
 
     /// Number of worlds.
     pub fn num_envs(&self) -> usize {
-        self.worlds.len()
+        self.len
+    }
+
+    /// Number of groups the worlds step in (worlds of one group share their physics).
+    pub fn num_groups(&self) -> usize {
+        self.groups.len()
     }
 
     /// Values per observation.
@@ -190,7 +234,7 @@ impl VecEnv {
 
     /// Names of the reward terms.
     pub fn reward_terms(&self) -> &'static [&'static str] {
-        self.worlds[0].reward_terms()
+        self.groups[0].reward_terms()
     }
 
     /// Whether world `i`'s episode ended at the latest step.
@@ -203,27 +247,12 @@ impl VecEnv {
     pub fn step(&mut self, actions: &[f32]) {
         let d = self.obs_dim;
         let w = self.action_space.width();
-        assert_eq!(actions.len(), self.worlds.len() * w, "one action per world");
-        let work = |(((world, obs), step), action): &mut WorkItem<'_>| {
-            **step = world.step(action, obs);
-        };
-        let parallel = self.lanes.threads() > 1 && self.worlds.len() > 1;
-        let items = self
-            .worlds
-            .iter_mut()
-            .zip(self.obs.chunks_mut(d))
-            .zip(self.steps.iter_mut())
-            .zip(actions.chunks(w));
-        if parallel {
-            let mut items: Vec<WorkItem<'_>> = items.collect();
-            self.lanes.for_each_mut(&mut items, work);
-        } else {
-            for mut item in items {
-                work(&mut item);
-            }
-        }
+        assert_eq!(actions.len(), self.len * w, "one action per world");
+        self.for_each_group(actions, |item| {
+            item.group.step(item.actions, item.obs, item.steps);
+        });
         let mut any_ended = false;
-        for i in 0..self.worlds.len() {
+        for i in 0..self.len {
             self.episode_actions[i].extend_from_slice(&actions[i * w..(i + 1) * w]);
             let step = self.steps[i];
             self.returns[i] += step.reward;
@@ -250,20 +279,51 @@ impl VecEnv {
         }
     }
 
+    /// Calls `work` on every group with its share of the rows, across the lanes (each group on
+    /// one lane, so its worlds stay in that core's cache). `actions` may be empty (no step).
+    fn for_each_group(&mut self, actions: &[f32], work: impl Fn(&mut GroupItem<'_>) + Sync) {
+        let (d, w) = (self.obs_dim, self.action_space.width());
+        let mut items = Vec::with_capacity(self.groups.len());
+        let (mut obs, mut steps) = (&mut self.obs[..], &mut self.steps[..]);
+        let (mut acts, mut resets) = (actions, &mut self.pending_resets[..]);
+        for group in self.groups.iter_mut() {
+            let n = group.len();
+            let (o, rest_obs) = obs.split_at_mut(n * d);
+            let (s, rest_steps) = steps.split_at_mut(n);
+            let (r, rest_resets) = resets.split_at_mut(n);
+            let a = if acts.is_empty() {
+                acts
+            } else {
+                let (a, rest) = acts.split_at(n * w);
+                acts = rest;
+                a
+            };
+            items.push(GroupItem {
+                group,
+                obs: o,
+                steps: s,
+                actions: a,
+                resets: r,
+            });
+            (obs, steps, resets) = (rest_obs, rest_steps, rest_resets);
+        }
+        if self.lanes.threads() > 1 && items.len() > 1 {
+            self.lanes.for_each_mut(&mut items, work);
+        } else {
+            items.iter_mut().for_each(work);
+        }
+    }
+
     /// Resets the worlds with a pending seed, each on the lane that steps it: a world's state
     /// then stays in that core's cache (rebuilt by the calling thread instead, the other lane's
     /// worlds measured slower on their next steps).
     fn reset_ended(&mut self) {
         let d = self.obs_dim;
-        let mut items: Vec<ResetItem<'_>> = self
-            .worlds
-            .iter_mut()
-            .zip(self.obs.chunks_mut(d))
-            .zip(self.pending_resets.iter_mut())
-            .collect();
-        self.lanes.for_each_mut(&mut items, |((world, obs), seed)| {
-            if let Some(seed) = seed.take() {
-                world.reset(seed, obs);
+        self.for_each_group(&[], |item| {
+            for (j, seed) in item.resets.iter_mut().enumerate() {
+                if let Some(seed) = seed.take() {
+                    item.group.reset(j, seed, &mut item.obs[j * d..(j + 1) * d]);
+                }
             }
         });
     }
@@ -280,8 +340,10 @@ impl VecEnv {
     /// Sets the strength of every world, and of the episodes reset from now on.
     fn give_every_world_strength(&mut self, strength: f32) {
         self.strength = strength;
-        for w in &mut self.worlds {
-            w.set_randomize_strength(strength);
+        for g in &mut self.groups {
+            for j in 0..g.len() {
+                g.set_randomize_strength(j, strength);
+            }
         }
     }
 
@@ -332,7 +394,7 @@ impl VecEnv {
     /// equal the saved ones bit for bit (they do on the same build; another build or CPU may
     /// round the physics differently).
     pub fn restore_state(&mut self, s: &Snapshot, prefix: &str) -> anyhow::Result<bool> {
-        let n = self.worlds.len();
+        let n = self.len;
         let (d, w) = (self.obs_dim, self.action_space.width());
         let key = |k: &str| format!("{prefix}{k}");
         let seeds = s.get_len::<u64>(&key("episode_seeds"), n)?;
@@ -355,22 +417,33 @@ impl VecEnv {
         } else {
             (vec![1.0; n], 1.0)
         };
+        let mut episodes = Vec::with_capacity(n);
         let mut start = 0usize;
         for i in 0..n {
-            self.strength = strengths[i];
-            self.worlds[i].set_randomize_strength(strengths[i]);
-            self.reset_episode(i, seeds[i]);
+            let (g, j) = self.locate(i);
+            self.groups[g].set_randomize_strength(j, strengths[i]);
             let end = start + counts[i] as usize;
-            for action in actions[start..end].chunks(w) {
-                let step = self.worlds[i].step(action, &mut self.obs[i * d..(i + 1) * d]);
-                self.steps[i] = step;
-            }
+            episodes.push((seeds[i], &actions[start..end]));
+            self.episode_seeds[i] = seeds[i];
+            self.episode_strengths[i] = strengths[i];
+            self.episode_actions[i].clear();
             self.episode_actions[i].extend_from_slice(&actions[start..end]);
             start = end;
             self.returns[i] = returns[i];
             self.lengths[i] = lengths[i];
             self.term_sums[i]
                 .copy_from_slice(&sums[i * MAX_REWARD_TERMS..(i + 1) * MAX_REWARD_TERMS]);
+        }
+        let mut first = 0;
+        for group in &mut self.groups {
+            let k = group.len();
+            let rows = first * d..(first + k) * d;
+            group.replay(
+                &episodes[first..first + k],
+                &mut self.obs[rows],
+                &mut self.steps[first..first + k],
+            );
+            first += k;
         }
         self.give_every_world_strength(strength);
         self.rng = s.get_rng(&key("rng"))?;

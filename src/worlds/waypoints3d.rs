@@ -320,6 +320,7 @@ impl World for Waypoints3d {
 /// The registry entry of `waypoints3d`.
 pub const KIND: WorldKind = WorldKind {
     make: |c| Box::new(Waypoints3d::new(c)),
+    group: None,
     footprint_kb: 36.0,
     episode_steps: |c| {
         let hz = match c.waypoints3d.vehicle {

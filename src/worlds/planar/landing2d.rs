@@ -416,6 +416,7 @@ impl World for Landing2d {
 /// The registry entry of `landing2d`.
 pub const KIND: WorldKind = WorldKind {
     make: |c| Box::new(Landing2d::new(c.landing2d.clone())),
+    group: None,
     footprint_kb: 34.0,
     episode_steps: |c| ("landing2d.max_steps", c.landing2d.max_steps as u64),
     trajectories: None,

@@ -296,6 +296,7 @@ impl World for Targets2d {
 /// The registry entry of `targets2d`.
 pub const KIND: WorldKind = WorldKind {
     make: |c| Box::new(Targets2d::new(c.targets2d.clone())),
+    group: None,
     footprint_kb: 31.0,
     episode_steps: |c| ("targets2d.max_steps", c.targets2d.max_steps as u64),
     trajectories: None,

@@ -32,13 +32,9 @@ pub fn hover3d(cfg: &Quad3dConfig) -> Quad3d {
 }
 
 /// The registry entry of `hover3d`.
-pub const KIND: WorldKind = Quad3d::kind(
-    |c| Box::new(hover3d(&c.quad3d).randomized(c.randomize.clone())),
-    40.0,
-    |c| {
-        (
-            "quad3d.hover.duration_s",
-            task_steps(c, c.quad3d.hover.duration_s),
-        )
-    },
-);
+pub const KIND: WorldKind = Quad3d::kind(40.0, |c| {
+    (
+        "quad3d.hover.duration_s",
+        task_steps(c, c.quad3d.hover.duration_s),
+    )
+});

@@ -37,13 +37,9 @@ pub fn mission3d(cfg: &Quad3dConfig) -> Quad3d {
 }
 
 /// The registry entry of `mission3d`.
-pub const KIND: WorldKind = Quad3d::kind(
-    |c| Box::new(mission3d(&c.quad3d).randomized(c.randomize.clone())),
-    42.0,
-    |c| {
-        (
-            "quad3d.mission.duration_s",
-            task_steps(c, c.quad3d.mission.duration_s),
-        )
-    },
-);
+pub const KIND: WorldKind = Quad3d::kind(42.0, |c| {
+    (
+        "quad3d.mission.duration_s",
+        task_steps(c, c.quad3d.mission.duration_s),
+    )
+});

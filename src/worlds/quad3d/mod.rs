@@ -44,14 +44,16 @@ pub mod hover;
 pub mod mission;
 pub mod navigate;
 
-pub use hover::hover3d;
-pub use mission::mission3d;
-pub use navigate::navigate3d;
+pub use hover::{hover3d, hover3d_task};
+pub use mission::{mission3d, mission3d_task};
+pub use navigate::{navigate3d, navigate3d_task};
 
+use super::group::{replay_in_lock_step, WorldGroup};
 use super::registry::steps_of;
 use super::vehicles::domain::{Disturbance, EpisodeDomain, Perturbation, SensorNoise};
+pub use super::vehicles::fleet::obstacle_collider;
+use super::vehicles::fleet::Fleet;
 use super::vehicles::quadrotor::{QuadState, Quadrotor};
-use super::vehicles::scene::{ground_scene, in_contact};
 use super::view::numbered;
 use super::{
     ActionSpace, Outcome, ReplayView, Step, StepEnd, TrajectoryPlot, ViewSample, World, WorldKind,
@@ -93,53 +95,48 @@ pub fn ray_directions() -> [Vector; NUM_RAYS] {
     d
 }
 
-/// One rapier scene: ground, static obstacles and the quadrotor. Rebuilt on every reset so that
-/// the same seed gives the same trajectory bit for bit.
-pub struct QuadSim {
-    /// The rapier world.
-    pub physics: PhysicsWorld,
-    /// The vehicle model.
-    pub vehicle: Quadrotor,
-    /// The drone's body.
-    pub drone: RigidBodyHandle,
-    /// The drone's collider.
-    pub drone_collider: ColliderHandle,
-    /// The ground (top surface at z = 0).
-    pub ground: ColliderHandle,
-    /// The static obstacles, in config order.
-    pub obstacles: Vec<ColliderHandle>,
-    /// The wind of the episode, if any.
-    pub disturbance: Option<Disturbance>,
+/// One drone of a [`QuadSim`]: its vehicle model, its wind, and its state at the physics step
+/// of an obstacle contact (the control step stops there for it).
+struct Drone {
+    vehicle: Quadrotor,
+    disturbance: Option<Disturbance>,
+    at_contact: Option<QuadState>,
 }
 
-/// A collider for an obstacle description.
-pub fn obstacle_collider(o: &Obstacle) -> Collider {
-    let upright = Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0);
-    let c = o.centre();
-    let at = Vector::new(c[0], c[1], c[2]);
-    match *o {
-        Obstacle::Box {
-            half_extents: h, ..
-        } => ColliderBuilder::cuboid(h[0], h[1], h[2]),
-        Obstacle::Sphere { radius, .. } => ColliderBuilder::ball(radius),
-        Obstacle::Cylinder {
-            radius,
-            half_height,
-            ..
-        } => ColliderBuilder::cylinder(half_height, radius).rotation(upright),
-        Obstacle::Capsule {
-            radius,
-            half_height,
-            ..
-        } => ColliderBuilder::capsule_z(half_height, radius),
+impl Drone {
+    /// The drone of `cfg` flying the airframe and wind of `perturbation` (drawn for the episode
+    /// from `seed`, which also seeds the gusts), and its body at rest at `position`, oriented
+    /// `rotation`.
+    fn new(
+        cfg: &Quad3dConfig,
+        position: Vector,
+        rotation: Rotation,
+        perturbation: &Perturbation,
+        seed: u64,
+    ) -> (Drone, (RigidBody, Collider)) {
+        let vehicle = Quadrotor::perturbed(cfg.clone(), perturbation.airframe);
+        let disturbance = Disturbance::new(perturbation, cfg.mass * cfg.gravity, seed);
+        let body = vehicle.build(position, rotation);
+        let drone = Drone {
+            vehicle,
+            disturbance,
+            at_contact: None,
+        };
+        (drone, body)
     }
-    .translation(at)
-    .friction(0.5)
-    .build()
+}
+
+/// Quadrotors in one rapier scene (a [`Fleet`]): the ground, the static obstacles and one body
+/// per drone. Each drone flies exactly as it would alone; a drone's episode restarts with a
+/// fresh body ([`QuadSim::restart`]), so the same seed gives the same trajectory bit for bit.
+/// The methods without an index act on drone 0 (the only one of a world flown alone).
+pub struct QuadSim {
+    fleet: Fleet,
+    drones: Vec<Drone>,
 }
 
 impl QuadSim {
-    /// A fresh scene with the drone at rest at `position`, orientation `rotation`.
+    /// A fresh scene with one drone at rest at `position`, orientation `rotation`.
     pub fn new(
         cfg: &Quad3dConfig,
         obstacles: &[Obstacle],
@@ -166,102 +163,172 @@ impl QuadSim {
         perturbation: &Perturbation,
         seed: u64,
     ) -> QuadSim {
-        let vehicle = Quadrotor::perturbed(cfg.clone(), perturbation.airframe);
-        let disturbance = Disturbance::new(perturbation, cfg.mass * cfg.gravity, seed);
-        let (body, collider) = vehicle.build(position, rotation);
-        let (mut physics, drone, drone_collider, ground) =
-            ground_scene(cfg.gravity, cfg.physics_hz, body, collider);
-        let obstacles = obstacles
-            .iter()
-            .map(|o| physics.insert_collider(obstacle_collider(o), None))
-            .collect();
-        // One collision pass so the query pipeline knows the colliders before the first step.
-        physics.detect_collisions(&(), &());
+        let (drone, body) = Drone::new(cfg, position, rotation, perturbation, seed);
         QuadSim {
-            physics,
-            vehicle,
-            drone,
-            drone_collider,
-            ground,
-            obstacles,
-            disturbance,
+            fleet: Fleet::new(cfg.gravity, cfg.physics_hz, obstacles, vec![body]),
+            drones: vec![drone],
         }
+    }
+
+    /// A scene of `n` nominal drones at rest at `position`, level.
+    pub fn with_drones(
+        cfg: &Quad3dConfig,
+        obstacles: &[Obstacle],
+        n: usize,
+        position: Vector,
+    ) -> QuadSim {
+        let (drones, bodies) = (0..n)
+            .map(|_| Drone::new(cfg, position, Rotation::IDENTITY, &Perturbation::NOMINAL, 0))
+            .unzip();
+        QuadSim {
+            fleet: Fleet::new(cfg.gravity, cfg.physics_hz, obstacles, bodies),
+            drones,
+        }
+    }
+
+    /// Restarts drone `i` with a fresh body at rest at `position`, orientation `rotation`,
+    /// flying the airframe and wind of `perturbation` (gusts seeded by `seed`).
+    pub fn restart(
+        &mut self,
+        i: usize,
+        position: Vector,
+        rotation: Rotation,
+        perturbation: &Perturbation,
+        seed: u64,
+    ) {
+        let cfg = self.drones[i].vehicle.config().clone();
+        let (drone, (body, collider)) = Drone::new(&cfg, position, rotation, perturbation, seed);
+        self.drones[i] = drone;
+        self.fleet.replace(i, body, collider);
+    }
+
+    /// Number of drones.
+    pub fn len(&self) -> usize {
+        self.drones.len()
+    }
+
+    /// Whether the scene has no drones.
+    pub fn is_empty(&self) -> bool {
+        self.drones.is_empty()
+    }
+
+    /// Drone 0's vehicle model.
+    pub fn vehicle(&self) -> &Quadrotor {
+        &self.drones[0].vehicle
+    }
+
+    /// Drone `i`'s vehicle model.
+    pub fn vehicle_of(&self, i: usize) -> &Quadrotor {
+        &self.drones[i].vehicle
+    }
+
+    /// The shared rapier scene.
+    pub fn fleet(&self) -> &Fleet {
+        &self.fleet
     }
 
     /// Physics steps per control step.
     pub fn substeps(&self) -> u32 {
-        let c = self.vehicle.config();
+        let c = self.vehicle().config();
         c.physics_hz / c.control_hz
     }
 
-    /// The drone's state.
+    /// Drone 0's state.
     pub fn state(&self) -> QuadState {
-        let b = &self.physics.bodies[self.drone];
-        QuadState {
-            position: b.translation(),
-            rotation: *b.rotation(),
-            velocity: b.linvel(),
-            angvel_world: b.angvel(),
-        }
+        self.state_of(0)
     }
 
-    /// Sets the drone's velocities (for tests).
+    /// Drone `i`'s state (at its obstacle contact, when its last control step stopped there).
+    pub fn state_of(&self, i: usize) -> QuadState {
+        self.drones[i]
+            .at_contact
+            .unwrap_or_else(|| QuadState::of(self.fleet.body(i)))
+    }
+
+
+    /// Sets drone 0's velocities (for tests).
     pub fn set_velocity(&mut self, linvel: Vector, angvel_world: Vector) {
-        let b = &mut self.physics.bodies[self.drone];
+        let b = self.fleet.body_mut(0);
         b.set_linvel(linvel, true);
         b.set_angvel(angvel_world, true);
     }
 
-    /// Advances one control step holding the rotor commands `rpm_cmd`; stops early (returning
-    /// true) at the first physics step that leaves the drone touching an obstacle.
+    /// Advances drone 0 (the only drone) one control step holding the rotor commands `rpm_cmd`;
+    /// stops early (returning true) at the first physics step that leaves it touching an
+    /// obstacle.
     pub fn step_rpm(&mut self, rpm_cmd: [f32; 4]) -> bool {
-        let dt = self.physics.integration_parameters.dt;
-        let rpm_cmd = self.vehicle.limit_commands(rpm_cmd);
-        for _ in 0..self.substeps() {
-            let body = &mut self.physics.bodies[self.drone];
-            self.vehicle.apply(body, rpm_cmd, dt);
-            if let Some(d) = self.disturbance.as_mut() {
-                body.add_force(d.force(dt), false);
-            }
-            self.physics.step();
-            if self.touching_obstacle() {
-                return true;
-            }
-        }
-        false
+        assert_eq!(self.len(), 1, "step_rpm flies a scene of one drone");
+        let mut collided = [false];
+        self.step_all(&[rpm_cmd], &mut collided);
+        collided[0]
     }
 
-    /// Advances one control step with motor commands in [−1, 1]; true on an obstacle contact.
+    /// Advances drone 0 (the only drone) one control step with motor commands in [−1, 1];
+    /// true on an obstacle contact.
     pub fn step_commands(&mut self, action: &[f32]) -> bool {
         let mut cmd = [0.0; 4];
         for (c, &a) in cmd.iter_mut().zip(action) {
-            *c = self.vehicle.command_to_rpm(a);
+            *c = self.vehicle().command_to_rpm(a);
         }
         self.step_rpm(cmd)
     }
 
-    /// Whether the drone's collider has an active contact with any obstacle.
+    /// Advances every drone one control step, drone `i` holding the rotor commands
+    /// `rpm_cmds[i]`. Sets `collided[i]` when drone `i` touched an obstacle: its control step
+    /// stopped at that physics step (its state is the one there; its body, left to rapier, is
+    /// replaced at its next restart).
+    pub fn step_all(&mut self, rpm_cmds: &[[f32; 4]], collided: &mut [bool]) {
+        let dt = self.fleet.dt();
+        let mut limited = Vec::with_capacity(self.drones.len());
+        for (d, &cmd) in self.drones.iter_mut().zip(rpm_cmds) {
+            d.at_contact = None;
+            limited.push(d.vehicle.limit_commands(cmd));
+        }
+        collided.fill(false);
+        let mut flying = self.drones.len();
+        for _ in 0..self.substeps() {
+            for (i, d) in self.drones.iter_mut().enumerate() {
+                if collided[i] {
+                    continue;
+                }
+                let body = self.fleet.body_mut(i);
+                d.vehicle.apply(body, limited[i], dt);
+                if let Some(w) = d.disturbance.as_mut() {
+                    body.add_force(w.force(dt), false);
+                }
+            }
+            self.fleet.step();
+            for (i, hit) in collided.iter_mut().enumerate() {
+                if !*hit && self.fleet.touching_obstacle(i) {
+                    *hit = true;
+                    let b = self.fleet.body(i);
+                    self.drones[i].at_contact = Some(QuadState::of(b));
+                    flying -= 1;
+                }
+            }
+            if flying == 0 {
+                break;
+            }
+        }
+    }
+
+    /// Whether drone 0's collider has an active contact with any obstacle.
     pub fn touching_obstacle(&self) -> bool {
-        self.obstacles
-            .iter()
-            .any(|&o| in_contact(&self.physics, self.drone_collider, o))
+        self.fleet.touching_obstacle(0)
     }
 
-    /// Whether the drone touches the ground.
+    /// Whether drone 0 touches the ground.
     pub fn touching_ground(&self) -> bool {
-        in_contact(&self.physics, self.drone_collider, self.ground)
+        self.fleet.touching_ground(0)
     }
 
-    /// Distance from `origin` along unit `dir` to the first collider other than the drone, up to
-    /// `max` (returns `max` when nothing is hit).
+    /// Distance from `origin` along unit `dir` to the first obstacle or the ground, up to
+    /// `max` (returns `max` when nothing is hit; drones are never hit).
     pub fn cast_ray(&self, origin: Vector, dir: Vector, max: f32) -> f32 {
-        let filter = QueryFilter::default().exclude_rigid_body(self.drone);
-        self.physics
-            .cast_ray(&Ray::new(origin, dir), max, true, filter)
-            .map_or(max, |(_, toi)| toi.min(max))
+        self.fleet.cast_ray(origin, dir, max)
     }
 
-    /// Distance from the drone's centre to the nearest obstacle surface (0 inside one, +∞ when
+    /// Distance from drone 0's centre to the nearest obstacle surface (0 inside one, +∞ when
     /// there are none).
     pub fn nearest_obstacle(&self) -> f32 {
         self.distance_to_obstacles(self.state().position)
@@ -269,13 +336,7 @@ impl QuadSim {
 
     /// Distance from `point` to the nearest obstacle surface (+∞ without obstacles).
     pub fn distance_to_obstacles(&self, point: Vector) -> f32 {
-        self.obstacles
-            .iter()
-            .map(|&h| {
-                let c = &self.physics.colliders[h];
-                c.shape().distance_to_point(c.position(), point, true)
-            })
-            .fold(f32::INFINITY, f32::min)
+        self.fleet.distance_to_obstacles(point)
     }
 }
 
@@ -325,59 +386,77 @@ pub enum Spawn {
     },
 }
 
-/// A quadrotor world: the vehicle in a [`QuadSim`], driven by a [`TaskSpec`].
-pub struct Quad3d {
-    cfg: Quad3dConfig,
+/// What one drone's episode keeps beside its physics.
+struct Episode {
     domain: EpisodeDomain,
-    task: TaskSpec,
-    sim: QuadSim,
     goal_index: usize,
     /// The last `action_history` actions, newest first, flattened.
     history: Vec<f32>,
     steps: u32,
     within: u32,
+}
+
+/// A quadrotor world: the vehicle in a [`QuadSim`], driven by a [`TaskSpec`]. One world flies
+/// one drone ([`Quad3d::new`], a [`World`]); a fleet ([`Quad3d::fleet`], a [`WorldGroup`]) flies
+/// several in one shared scene, each its own episode, as they would fly alone.
+pub struct Quad3d {
+    cfg: Quad3dConfig,
+    task: TaskSpec,
+    sim: QuadSim,
+    episodes: Vec<Episode>,
     hold_steps: u32,
 }
 
 impl Quad3d {
     /// A world for `task`, reset from seed 0.
     pub fn new(cfg: Quad3dConfig, task: TaskSpec) -> Quad3d {
-        let sim = QuadSim::new(
-            &cfg,
-            &task.obstacles,
-            Vector::new(0.0, 0.0, 1.0),
-            Rotation::IDENTITY,
-        );
+        Quad3d::fleet(cfg, task, 1)
+    }
+
+    /// `n` drones flying `task` in one scene, each reset from seed 0.
+    pub fn fleet(cfg: Quad3dConfig, task: TaskSpec, n: usize) -> Quad3d {
+        let sim = QuadSim::with_drones(&cfg, &task.obstacles, n, Vector::new(0.0, 0.0, 1.0));
         let hold_steps = (cfg.success_hold_s * cfg.control_hz as f32).round() as u32;
-        let history = vec![0.0; 4 * cfg.action_history];
+        let episodes = (0..n)
+            .map(|_| Episode {
+                domain: EpisodeDomain::new(RandomizeConfig::default()),
+                goal_index: 0,
+                history: vec![0.0; 4 * cfg.action_history],
+                steps: 0,
+                within: 0,
+            })
+            .collect();
         let mut w = Quad3d {
             cfg,
-            domain: EpisodeDomain::new(RandomizeConfig::default()),
             task,
             sim,
-            goal_index: 0,
-            history,
-            steps: 0,
-            within: 0,
+            episodes,
             hold_steps,
         };
-        let mut obs = vec![0.0; w.obs_dim()];
-        w.reset(0, &mut obs);
+        w.reset_all();
         w
+    }
+
+    fn reset_all(&mut self) {
+        let mut obs = vec![0.0; World::obs_dim(self)];
+        for i in 0..self.episodes.len() {
+            self.reset_drone(i, 0, &mut obs);
+        }
     }
 
     /// The world with episodes drawn under `randomize` (the `[randomize]` section), reset
     /// from seed 0.
     pub fn randomized(mut self, randomize: RandomizeConfig) -> Quad3d {
-        self.domain = EpisodeDomain::new(randomize);
-        let mut obs = vec![0.0; self.obs_dim()];
-        self.reset(0, &mut obs);
+        for e in &mut self.episodes {
+            e.domain = EpisodeDomain::new(randomize.clone());
+        }
+        self.reset_all();
         self
     }
 
-    /// What the current episode perturbs.
+    /// What the current episode perturbs (drone 0's).
     pub fn perturbation(&self) -> &Perturbation {
-        self.domain.perturbation()
+        self.episodes[0].domain.perturbation()
     }
 
     /// The task.
@@ -395,9 +474,14 @@ impl Quad3d {
         &mut self.sim
     }
 
-    /// The current goal.
+    /// The current goal (drone 0's).
     pub fn goal(&self) -> Vector {
-        self.task.goals[self.goal_index]
+        self.goal_of(0)
+    }
+
+    /// Drone `i`'s current goal.
+    pub fn goal_of(&self, i: usize) -> Vector {
+        self.task.goals[self.episodes[i].goal_index]
     }
 
     /// Height of the drone's centre when it rests on the ground.
@@ -405,24 +489,34 @@ impl Quad3d {
         self.cfg.body_half[2] + 1e-3
     }
 
-    /// Starts an episode with the drone at rest at `position`, level (for tests and demos).
-    /// The episode flies the current perturbation (nominal unless [`World::reset`] drew one).
+    /// Starts drone 0's episode at rest at `position`, level (for tests and demos). The episode
+    /// flies the current perturbation (nominal unless [`World::reset`] drew one).
     pub fn reset_to(&mut self, position: Vector, obs: &mut [f32]) {
-        self.sim = QuadSim::perturbed(
-            &self.cfg,
-            &self.task.obstacles,
-            position,
-            Rotation::IDENTITY,
-            self.domain.perturbation(),
-            self.domain.seed(),
-        );
-        self.domain.restart();
-        self.goal_index = 0;
-        self.history.fill(0.0);
-        self.steps = 0;
-        self.within = 0;
-        self.advance_goal();
-        self.write_obs(obs);
+        self.restart(0, position, obs);
+    }
+
+    /// Starts drone `i`'s episode at rest at `position`, level, flying its current
+    /// perturbation, and writes its first observation into `obs`.
+    fn restart(&mut self, i: usize, position: Vector, obs: &mut [f32]) {
+        let e = &mut self.episodes[i];
+        let (perturbation, seed) = (e.domain.perturbation(), e.domain.seed());
+        self.sim
+            .restart(i, position, Rotation::IDENTITY, perturbation, seed);
+        e.domain.restart();
+        e.goal_index = 0;
+        e.history.fill(0.0);
+        e.steps = 0;
+        e.within = 0;
+        self.advance_goal(i);
+        self.write_obs(i, obs);
+    }
+
+    /// Starts drone `i`'s next episode from `seed`: its start, its perturbation.
+    fn reset_drone(&mut self, i: usize, seed: u64, obs: &mut [f32]) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let p = self.draw_spawn(&mut rng);
+        self.episodes[i].domain.draw(seed);
+        self.restart(i, p, obs);
     }
 
     /// Draws a start from the task's spawn distribution.
@@ -476,21 +570,22 @@ impl Quad3d {
         }
     }
 
-    fn advance_goal(&mut self) {
-        let p = self.sim.state().position;
-        while self.goal_index + 1 < self.task.goals.len()
-            && (self.goal() - p).length() <= self.task.switch_radius
+    fn advance_goal(&mut self, i: usize) {
+        let p = self.sim.state_of(i).position;
+        let e = &mut self.episodes[i];
+        while e.goal_index + 1 < self.task.goals.len()
+            && (self.task.goals[e.goal_index] - p).length() <= self.task.switch_radius
         {
-            self.goal_index += 1;
+            e.goal_index += 1;
         }
     }
 
-    fn write_obs(&mut self, obs: &mut [f32]) {
-        let s = self.sim.state();
-        let e = self.goal() - s.position;
-        let head = [e, s.velocity, s.angvel_body()];
-        let rays_at =
-            write_goal_relative(obs, head, s.rotation, &self.history, &mut self.domain.noise);
+    fn write_obs(&mut self, i: usize, obs: &mut [f32]) {
+        let s = self.sim.state_of(i);
+        let e = &mut self.episodes[i];
+        let err = self.task.goals[e.goal_index] - s.position;
+        let head = [err, s.velocity, s.angvel_body()];
+        let rays_at = write_goal_relative(obs, head, s.rotation, &e.history, &mut e.domain.noise);
         if self.task.rays {
             let range = self.cfg.ray_range;
             for (o, d) in obs[rays_at..rays_at + NUM_RAYS]
@@ -501,25 +596,93 @@ impl Quad3d {
             }
         }
         if self.task.goals.len() > 1 {
-            obs[obs.len() - 1] = (self.task.goals.len() - 1 - self.goal_index) as f32;
+            obs[obs.len() - 1] = (self.task.goals.len() - 1 - e.goal_index) as f32;
         }
     }
 
-    /// The reward terms of the current state, in [`REWARD_TERMS`] order, weighted.
-    fn reward_terms(&self, terms: &mut [f32]) {
+    /// Drone `i`'s reward terms of its current state, in [`REWARD_TERMS`] order, weighted.
+    fn reward_terms_of(&self, i: usize, terms: &mut [f32]) {
         let r = &self.cfg.reward;
-        let s = self.sim.state();
-        let e = self.goal() - s.position;
+        let s = self.sim.state_of(i);
+        let goal_index = self.episodes[i].goal_index;
+        let e = self.task.goals[goal_index] - s.position;
         let e2 = e.length_squared();
         let (roll, pitch, _) = s.euler();
         let lim = r.control_tilt_deg.to_radians();
+        let nearest = self.sim.distance_to_obstacles(s.position);
         terms[0] = r.position * (-e2).exp();
         terms[1] = r.altitude * (-(e.z * e.z)).exp();
         terms[2] = r.smoothness * (-s.velocity.length_squared()).exp();
-        terms[3] = r.clearance * (self.sim.nearest_obstacle() >= r.clearance_distance) as u8 as f32;
+        terms[3] = r.clearance * (nearest >= r.clearance_distance) as u8 as f32;
         terms[4] = r.control * (roll.abs() <= lim && pitch.abs() <= lim) as u8 as f32;
         terms[5] = r.precision * (-e2 / (r.precision_scale * r.precision_scale)).exp();
-        terms[6] = r.stage * self.goal_index as f32;
+        terms[6] = r.stage * goal_index as f32;
+    }
+
+    /// Advances every drone one control step with its action (4 values each, in drone order),
+    /// writing each observation row into `obs` and each result into `steps`.
+    fn step_drones(&mut self, actions: &[f32], obs: &mut [f32], steps: &mut [Step]) {
+        let n = self.episodes.len();
+        let d = World::obs_dim(self);
+        let mut clamped = Vec::with_capacity(n);
+        let mut rpm = Vec::with_capacity(n);
+        for (i, e) in self.episodes.iter_mut().enumerate() {
+            let action = &actions[i * 4..(i + 1) * 4];
+            let a: [f32; 4] = std::array::from_fn(|k| super::clamp_action(Some(action[k])));
+            let vehicle = self.sim.vehicle_of(i);
+            rpm.push(e.domain.delay.pass(a).map(|c| vehicle.command_to_rpm(c)));
+            clamped.push(a);
+        }
+        let mut collided = vec![false; n];
+        self.sim.step_all(&rpm, &mut collided);
+        for i in 0..n {
+            let row = &mut obs[i * d..(i + 1) * d];
+            steps[i] = self.finish_step(i, clamped[i], collided[i], row);
+        }
+    }
+
+    /// Drone `i`'s episode after its control step with action `a` (`collided`: it touched an
+    /// obstacle): its next observation into `obs`, and the step's result.
+    fn finish_step(&mut self, i: usize, a: [f32; 4], collided: bool, obs: &mut [f32]) -> Step {
+        let e = &mut self.episodes[i];
+        e.history.rotate_right(4);
+        e.history[..4].copy_from_slice(&a);
+        e.steps += 1;
+        self.advance_goal(i);
+        let s = self.sim.state_of(i);
+        let p = s.position;
+        let out = p.cmplt(self.task.bounds_min).any() || p.cmpgt(self.task.bounds_max).any();
+        let terminal = if collided {
+            Some(Outcome::Collided)
+        } else if out {
+            Some(Outcome::OutOfBounds)
+        } else if s.tilt() > self.cfg.max_tilt_deg.to_radians() {
+            Some(Outcome::Crashed)
+        } else {
+            None
+        };
+        let last = *self.task.goals.last().expect("a task has a goal");
+        let e = &mut self.episodes[i];
+        if e.goal_index + 1 == self.task.goals.len()
+            && (last - p).length() <= self.cfg.success_radius
+        {
+            e.within += 1;
+        } else {
+            e.within = 0;
+        }
+        let held = e.within >= self.hold_steps;
+        let end = StepEnd::judge(terminal, e.steps, self.task.max_steps, || {
+            if held {
+                Outcome::Reached
+            } else {
+                Outcome::Timeout
+            }
+        });
+        let mut info = end.info(end.truncated && held, 0);
+        info.distance = Some((last - p).length());
+        self.reward_terms_of(i, &mut info.terms);
+        self.write_obs(i, obs);
+        end.step(info)
     }
 }
 
@@ -530,7 +693,7 @@ impl World for Quad3d {
 
     fn obs_dim(&self) -> usize {
         HEAD_DIM
-            + self.history.len()
+            + 4 * self.cfg.action_history
             + if self.task.rays { NUM_RAYS } else { 0 }
             + (self.task.goals.len() > 1) as usize
     }
@@ -544,87 +707,90 @@ impl World for Quad3d {
     }
 
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let p = self.draw_spawn(&mut rng);
-        self.domain.draw(seed);
-        self.reset_to(p, obs);
+        self.reset_drone(0, seed, obs);
     }
 
     fn set_randomize_strength(&mut self, strength: f32) {
-        self.domain.set_strength(strength);
+        for e in &mut self.episodes {
+            e.domain.set_strength(strength);
+        }
     }
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
-        let a: [f32; 4] = std::array::from_fn(|i| super::clamp_action(action.get(i).copied()));
-        let collided = self.sim.step_commands(&self.domain.delay.pass(a));
-        self.history.rotate_right(4);
-        self.history[..4].copy_from_slice(&a);
-        self.steps += 1;
-        self.advance_goal();
-        let s = self.sim.state();
-        let p = s.position;
-        let out = p.cmplt(self.task.bounds_min).any() || p.cmpgt(self.task.bounds_max).any();
-        let terminal = if collided {
-            Some(Outcome::Collided)
-        } else if out {
-            Some(Outcome::OutOfBounds)
-        } else if s.tilt() > self.cfg.max_tilt_deg.to_radians() {
-            Some(Outcome::Crashed)
-        } else {
-            None
-        };
-        let last = *self.task.goals.last().expect("a task has a goal");
-        if self.goal_index + 1 == self.task.goals.len()
-            && (last - p).length() <= self.cfg.success_radius
-        {
-            self.within += 1;
-        } else {
-            self.within = 0;
-        }
-        let held = self.within >= self.hold_steps;
-        let end = StepEnd::judge(terminal, self.steps, self.task.max_steps, || {
-            if held {
-                Outcome::Reached
-            } else {
-                Outcome::Timeout
-            }
-        });
-        let mut info = end.info(end.truncated && held, 0);
-        info.distance = Some((last - p).length());
-        self.reward_terms(&mut info.terms);
-        self.write_obs(obs);
-        end.step(info)
+        assert_eq!(self.episodes.len(), 1, "a fleet steps as a WorldGroup");
+        let a: [f32; 4] = std::array::from_fn(|i| action.get(i).copied().unwrap_or(f32::NAN));
+        let mut steps = [Step::default()];
+        self.step_drones(&a, obs, &mut steps);
+        steps[0]
     }
 }
 
-/// Builds one quadrotor task's world.
-type BuildTask = fn(&Quad3dConfig) -> Quad3d;
+impl WorldGroup for Quad3d {
+    fn len(&self) -> usize {
+        self.episodes.len()
+    }
+    fn obs_dim(&self) -> usize {
+        World::obs_dim(self)
+    }
+    fn action_space(&self) -> ActionSpace {
+        World::action_space(self)
+    }
+    fn reward_terms(&self) -> &'static [&'static str] {
+        REWARD_TERMS
+    }
+    fn reset(&mut self, i: usize, seed: u64, obs: &mut [f32]) {
+        self.reset_drone(i, seed, obs);
+    }
+    fn step(&mut self, actions: &[f32], obs: &mut [f32], steps: &mut [Step]) {
+        self.step_drones(actions, obs, steps);
+    }
+    fn set_randomize_strength(&mut self, i: usize, strength: f32) {
+        self.episodes[i].domain.set_strength(strength);
+    }
+    fn replay(&mut self, episodes: &[(u64, &[f32])], obs: &mut [f32], steps: &mut [Step]) {
+        replay_in_lock_step(self, episodes, obs, steps);
+    }
+}
+
+/// Builds one quadrotor task's description.
+type BuildTask = fn(&Quad3dConfig) -> TaskSpec;
 
 /// The quadrotor tasks by world name: the worlds this module builds.
 const TASKS: [(EnvName, BuildTask); 3] = [
-    (EnvName::Hover3d, hover3d),
-    (EnvName::Navigate3d, navigate3d),
-    (EnvName::Mission3d, mission3d),
+    (EnvName::Hover3d, hover3d_task),
+    (EnvName::Navigate3d, navigate3d_task),
+    (EnvName::Mission3d, mission3d_task),
 ];
 
 impl Quad3d {
     /// The quadrotor task `config` names, or `None` for other worlds.
     pub fn from_config(config: &Config) -> Option<Quad3d> {
+        Quad3d::fleet_from_config(config, 1)
+    }
+
+    /// `n` drones of the quadrotor task `config` names in one scene, or `None` for other
+    /// worlds.
+    pub fn fleet_from_config(config: &Config, n: usize) -> Option<Quad3d> {
         TASKS
             .iter()
             .find(|(name, _)| *name == config.env.name)
-            .map(|(_, build)| build(&config.quad3d).randomized(config.randomize.clone()))
+            .map(|(_, task)| {
+                Quad3d::fleet(config.quad3d.clone(), task(&config.quad3d), n)
+                    .randomized(config.randomize.clone())
+            })
     }
 
-    /// The registry entry of the task `build` makes, whose episode length is `duration_s` of
-    /// `quad3d.<key>` (`key` the task's section) and whose memory footprint is `footprint_kb`.
+    /// The registry entry of a quadrotor task whose memory footprint is `footprint_kb` and
+    /// whose episode length is what `episode_steps` gives (its key and its control steps).
     pub(crate) const fn kind(
-        make: fn(&Config) -> Box<dyn ReplayView>,
         footprint_kb: f64,
         episode_steps: fn(&Config) -> (&'static str, u64),
     ) -> WorldKind {
         WorldKind {
-            make,
+            make: |c| Box::new(Quad3d::from_config(c).expect("a quadrotor task")),
+            group: Some(|c, n| {
+                Box::new(Quad3d::fleet_from_config(c, n).expect("a quadrotor task"))
+            }),
             footprint_kb,
             episode_steps,
             trajectories: Some(|c| {
@@ -736,7 +902,7 @@ impl ReplayView for Quad3d {
     }
 
     fn action_map(&self) -> Option<Value> {
-        Some(self.sim.vehicle.action_map_json())
+        Some(self.sim.vehicle().action_map_json())
     }
 
     fn observation_names(&self) -> Vec<String> {

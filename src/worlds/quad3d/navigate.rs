@@ -32,13 +32,9 @@ pub fn navigate3d(cfg: &Quad3dConfig) -> Quad3d {
 }
 
 /// The registry entry of `navigate3d`.
-pub const KIND: WorldKind = Quad3d::kind(
-    |c| Box::new(navigate3d(&c.quad3d).randomized(c.randomize.clone())),
-    38.0,
-    |c| {
-        (
-            "quad3d.navigate.duration_s",
-            task_steps(c, c.quad3d.navigate.duration_s),
-        )
-    },
-);
+pub const KIND: WorldKind = Quad3d::kind(38.0, |c| {
+    (
+        "quad3d.navigate.duration_s",
+        task_steps(c, c.quad3d.navigate.duration_s),
+    )
+});

@@ -4,6 +4,7 @@
 
 pub mod airframe;
 pub mod domain;
+pub mod fleet;
 pub mod quadrotor;
 pub mod rotors;
 pub mod scene;

@@ -179,6 +179,16 @@ pub struct QuadState {
 }
 
 impl QuadState {
+    /// The state of `body`.
+    pub fn of(body: &RigidBody) -> QuadState {
+        QuadState {
+            position: body.translation(),
+            rotation: *body.rotation(),
+            velocity: body.linvel(),
+            angvel_world: body.angvel(),
+        }
+    }
+
     /// Angular velocity in the body frame, rad/s.
     pub fn angvel_body(&self) -> Vector {
         self.rotation.inverse() * self.angvel_world
