@@ -245,7 +245,6 @@ impl QuadSim {
             .unwrap_or_else(|| QuadState::of(self.fleet.body(i)))
     }
 
-
     /// Sets drone 0's velocities (for tests).
     pub fn set_velocity(&mut self, linvel: Vector, angvel_world: Vector) {
         let b = self.fleet.body_mut(0);

@@ -1,4 +1,5 @@
-//! The 3D vehicles and what they are built from: the rapier scene helpers ([`scene`]), the
+//! The 3D vehicles and what they are built from: the rapier body ([`scene`]) and the shared
+//! scene they fly in ([`fleet`]), the
 //! [`quadrotor`] and the [`tailsitter`], the [`airframe`] trait `waypoints3d` flies either
 //! through, and the rotor-response model ([`rotors`]). Below the 3D worlds; imports none of them.
 

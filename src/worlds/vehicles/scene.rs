@@ -1,5 +1,5 @@
-//! The rapier pieces every 3D vehicle and world is built from: the vehicle's rigid body, the
-//! ground scene and the contact check.
+//! The rapier body every 3D vehicle is built from (the scene they fly in is a
+//! [`Fleet`](super::fleet::Fleet)).
 
 use rapier3d::prelude::*;
 
@@ -29,39 +29,4 @@ pub fn vehicle_body(
         .restitution(0.0)
         .build();
     (body, collider)
-}
-
-/// A rapier world with gravity `gravity` m/s² along −z stepping at `physics_hz`, holding `body`
-/// with its `collider` and, inserted after them, the ground: a 100 × 100 m slab whose top is
-/// z = 0. Returns the world and the handles of the body, its collider and the ground.
-pub fn ground_scene(
-    gravity: f32,
-    physics_hz: u32,
-    body: RigidBody,
-    collider: Collider,
-) -> (
-    PhysicsWorld,
-    RigidBodyHandle,
-    ColliderHandle,
-    ColliderHandle,
-) {
-    let mut physics = PhysicsWorld::new();
-    physics.gravity = Vector::new(0.0, 0.0, -gravity);
-    physics.integration_parameters.dt = 1.0 / physics_hz as f32;
-    let (body, collider) = physics.insert(body, collider);
-    let ground = physics.insert_collider(
-        ColliderBuilder::cuboid(50.0, 50.0, 0.5)
-            .translation(Vector::new(0.0, 0.0, -0.5))
-            .friction(0.8)
-            .build(),
-        None,
-    );
-    (physics, body, collider, ground)
-}
-
-/// Whether colliders `a` and `b` have an active contact after the last step.
-pub fn in_contact(physics: &PhysicsWorld, a: ColliderHandle, b: ColliderHandle) -> bool {
-    physics
-        .contact_pair(a, b)
-        .is_some_and(|p| p.has_any_active_contact())
 }
