@@ -6,6 +6,7 @@ use crate::config::Config;
 use crate::eval::random_actor;
 use crate::parallel::Lanes;
 use crate::train::build;
+use crate::worlds::group::StepTimes;
 use crate::worlds::VecEnv;
 use anyhow::Result;
 use std::sync::Arc;
@@ -38,6 +39,58 @@ pub fn world_throughput(config: &Config, num_envs: usize, threads: usize, budget
         steps += 64 * num_envs as u64;
     }
     steps as f64 / start.elapsed().as_secs_f64()
+}
+
+/// Where `num_envs` worlds stepped on one thread with random actions spend about `budget`:
+/// the wall time and the worlds' own breakdown, for worlds that keep one (the 3D worlds).
+pub fn world_breakdown(
+    config: &Config,
+    num_envs: usize,
+    budget: Duration,
+) -> Option<(u64, Duration, StepTimes)> {
+    let mut env = VecEnv::from_config(config, num_envs, 1, None);
+    env.set_step_timing(true);
+    env.step_times()?;
+    let mut act = random_actor(env.action_space().clone(), env.obs_dim(), 2);
+    let mut actions = Vec::new();
+    let start = Instant::now();
+    let mut steps = 0u64;
+    while start.elapsed() < budget {
+        for _ in 0..64 {
+            act(&env.obs, &mut actions).expect("random actions cannot fail");
+            env.step(&actions);
+        }
+        steps += 64 * num_envs as u64;
+    }
+    let wall = start.elapsed();
+    Some((steps, wall, env.step_times()?))
+}
+
+/// Prints [`world_breakdown`] as a Markdown table: µs per env step and share of each part.
+fn print_world_breakdown(config: &Config, num_envs: usize, budget: Duration) {
+    let Some((steps, wall, t)) = world_breakdown(config, num_envs, budget) else {
+        return;
+    };
+    let per = |d: Duration| d.as_secs_f64() * 1e6 / steps.max(1) as f64;
+    let share = |d: Duration| 100.0 * d.as_secs_f64() / wall.as_secs_f64().max(1e-12);
+    let other = wall.saturating_sub(t.total());
+    println!();
+    println!(
+        "| where the world step goes ({num_envs} worlds, 1 thread, random actions, {:.0} env steps/s) | µs per env step | share |",
+        steps as f64 / wall.as_secs_f64().max(1e-12)
+    );
+    println!("|---|---:|---:|");
+    for (name, d) in [
+        ("rapier physics steps", t.physics),
+        ("rotor forces, torques, drag, wind", t.forces),
+        ("contact look-ups", t.contacts),
+        ("observation (state, rays, noise, history)", t.observation),
+        ("reward and episode rules", t.rules),
+        ("resets", t.resets),
+        ("other (actions, autoreset, bookkeeping)", other),
+    ] {
+        println!("| {name} | {:.2} | {:.1}% |", per(d), share(d));
+    }
 }
 
 /// Batched policy forwards (with sampling) per second at `batch` rows.
@@ -214,6 +267,7 @@ pub fn run_and_print(config: &Config, updates: usize) -> Result<Vec<BenchRow>> {
     for r in &rows {
         println!("| {} | {:.0} {} |", r.name, r.per_second, r.unit);
     }
+    print_world_breakdown(config, n, budget);
     let secs = |d: Duration| d.as_secs_f64();
     let mut columns: Vec<(Variant, Vec<Cell>, TrainBench)> = Vec::new();
     for v in VARIANTS {

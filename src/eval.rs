@@ -1,6 +1,7 @@
 //! Evaluation: run a policy for a fixed set of held-out episodes and summarise how they ended.
 
 use crate::config::Config;
+use crate::parallel::Lanes;
 use crate::policy::ActorCritic;
 use crate::worlds::{make_world, ActionSpace, EpisodeRecord, Info, Outcome, VecEnv};
 use candle_core::Result;
@@ -8,9 +9,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 /// How to evaluate.
-#[derive(Debug, Clone)]
+#[derive(Clone)]
 pub struct EvalOptions {
     /// Number of episodes.
     pub episodes: usize,
@@ -20,6 +22,21 @@ pub struct EvalOptions {
     pub stochastic: bool,
     /// Worlds stepped side by side.
     pub num_envs: usize,
+    /// The threads the worlds step on (`None`: the calling thread). The episodes are the same
+    /// on any number.
+    pub lanes: Option<Arc<Lanes>>,
+}
+
+impl std::fmt::Debug for EvalOptions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("EvalOptions")
+            .field("episodes", &self.episodes)
+            .field("seed", &self.seed)
+            .field("stochastic", &self.stochastic)
+            .field("num_envs", &self.num_envs)
+            .field("threads", &self.lanes.as_ref().map_or(1, |l| l.threads()))
+            .finish()
+    }
 }
 
 /// Worlds that held-out evaluation steps side by side.
@@ -38,7 +55,19 @@ impl Default for EvalOptions {
             seed: 0,
             stochastic: false,
             num_envs: EVAL_WORLDS,
+            lanes: None,
         }
+    }
+}
+
+impl EvalOptions {
+    /// These options with the worlds stepping on `threads` threads (one: the calling thread).
+    pub fn on_threads(mut self, threads: usize) -> Result<EvalOptions> {
+        if threads > 1 {
+            let lanes = Lanes::new(threads).map_err(candle_core::Error::msg)?;
+            self.lanes = Some(Arc::new(lanes));
+        }
+        Ok(self)
     }
 }
 
@@ -205,7 +234,7 @@ pub fn run_episodes_with(
 ) -> Result<Vec<EpisodeResult>> {
     let n = opts.num_envs.clamp(1, opts.episodes.max(1));
     let config = &config.for_evaluation();
-    let mut env = VecEnv::from_config(config, n, opts.seed, None);
+    let mut env = VecEnv::from_config(config, n, opts.seed, opts.lanes.clone());
     let mut current: Vec<Option<(u64, f32, u32)>> = vec![None; n];
     let mut next = 0u64;
     for (i, slot) in current.iter_mut().enumerate() {

@@ -30,6 +30,7 @@ fn random_episodes(config: &Config) -> Vec<EpisodeResult> {
         seed: config.train.seed.wrapping_add(1),
         stochastic: true,
         num_envs: 16,
+        lanes: None,
     };
     run_random_episodes(config, &opts).unwrap()
 }

@@ -15,6 +15,7 @@ fn ppo_learns_to_take_off_in_hover3d() {
         seed: config.train.seed.wrapping_add(1),
         stochastic: false,
         num_envs: 16,
+        lanes: None,
     };
     let (mut untrained, _, _) = build(&config).unwrap();
     let before = evaluate(&mut untrained, &config, &opts).unwrap();

@@ -11,6 +11,10 @@ use std::path::PathBuf;
 #[derive(Debug, clap::Args)]
 #[command(group = clap::ArgGroup::new("baseline").args(["random", "controller"]).multiple(false))]
 pub struct EvalArgs {
+    /// Threads the evaluation worlds step on (at most the machine's cores); the episodes are
+    /// the same on any number.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
     /// The checkpoint (omit with --random or --controller).
     #[arg(required_unless_present_any = ["random", "controller"])]
     pub checkpoint: Option<PathBuf>,
@@ -60,7 +64,9 @@ pub fn run(args: EvalArgs) -> Result<()> {
         seed: args.seed,
         stochastic: args.stochastic || args.random,
         num_envs: crate::eval::EVAL_WORLDS,
-    };
+        lanes: None,
+    }
+    .on_threads(args.threads)?;
     let (config, report) = match &args.checkpoint {
         Some(path) if peek_format(path)?.as_deref() == Some(TABLE_FORMAT) => {
             if args.replay.is_some() {

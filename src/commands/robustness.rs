@@ -10,6 +10,10 @@ use std::path::PathBuf;
 /// Arguments of `robustness`.
 #[derive(Debug, clap::Args)]
 pub struct RobustnessArgs {
+    /// Threads the evaluation worlds step on (at most the machine's cores); the episodes are
+    /// the same on any number.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
     /// Checkpoints to fly (several: one row group each, side by side in one table).
     #[arg(required_unless_present = "controller")]
     pub checkpoints: Vec<PathBuf>,
@@ -107,7 +111,9 @@ pub fn run(args: RobustnessArgs) -> Result<()> {
         seed: args.seed,
         stochastic: false,
         num_envs: crate::eval::EVAL_WORLDS,
-    };
+        lanes: None,
+    }
+    .on_threads(args.threads)?;
     let progress = !args.quiet && std::io::stderr().is_terminal();
     let rows = robustness::run(&mut sources, &conditions, &opts, progress)?;
     print!("{}", robustness::report::table(&rows));

@@ -47,6 +47,7 @@ pub fn study_run(config: &Config, seed: u64, eval_episodes: usize) -> StudyRun {
         seed: seed.wrapping_add(1),
         stochastic: false,
         num_envs: 1,
+        lanes: None,
     };
     StudyRun {
         returns,

@@ -63,6 +63,7 @@ pub fn train_mc(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
         seed: config.train.seed.wrapping_add(1),
         stochastic: false,
         num_envs: 1,
+        lanes: None,
     };
     let final_eval = evaluate_table(&learner.table, config, &eval_opts);
     draw_curves(&run_dir.join("curves.svg"), &episodes, config.train.seed)?;

@@ -152,6 +152,7 @@ impl<'a> Run<'a> {
                 run_dir.display()
             );
         }
+        let lanes = env.lanes().clone();
         Ok(Run {
             config,
             opts,
@@ -169,7 +170,7 @@ impl<'a> Run<'a> {
             log,
             rows,
             bar,
-            eval_opts: eval_options(config),
+            eval_opts: eval_options(config, lanes),
             start: Instant::now(),
             interrupted: false,
             stateful,
@@ -381,12 +382,14 @@ fn fresh(
 }
 
 /// The held-out evaluation a run does, periodically and at its end.
-fn eval_options(config: &Config) -> EvalOptions {
+/// Its worlds step on the training's `lanes` (both cores).
+fn eval_options(config: &Config, lanes: Arc<Lanes>) -> EvalOptions {
     EvalOptions {
         episodes: config.train.eval_episodes,
         seed: config.train.seed.wrapping_add(1),
         stochastic: false,
         num_envs: crate::eval::EVAL_WORLDS,
+        lanes: Some(lanes),
     }
 }
 

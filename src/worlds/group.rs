@@ -6,6 +6,7 @@
 //! however its worlds are grouped (one group per lane, one per world).
 
 use super::{ActionSpace, Step, World};
+use std::time::{Duration, Instant};
 
 /// Worlds of one kind that step together. World `i`'s observation row is
 /// `obs[i·obs_dim .. (i+1)·obs_dim]` and its action `actions[i·width .. (i+1)·width]`.
@@ -35,6 +36,13 @@ pub trait WorldGroup: Send {
     /// last observation in `obs` and its last step's result in `steps` (unchanged when it took
     /// no action).
     fn replay(&mut self, episodes: &[(u64, &[f32])], obs: &mut [f32], steps: &mut [Step]);
+    /// Starts (`true`, from zero) or stops keeping [`StepTimes`]; groups that cannot break
+    /// their steps down ignore it.
+    fn set_timing(&mut self, _on: bool) {}
+    /// Where the steps went since timing started, for groups that keep it.
+    fn step_times(&self) -> Option<StepTimes> {
+        None
+    }
 }
 
 /// Worlds that each own their physics, stepped one after the other.
@@ -122,6 +130,61 @@ pub fn replay_in_lock_step(
             if t >= longest - counts[i] {
                 *step = scratch[i];
             }
+        }
+    }
+}
+
+/// Where a group's world steps spend their time (summed over its worlds), for `bench`'s
+/// world-step breakdown; kept only while timing is on ([`WorldGroup::set_timing`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepTimes {
+    /// Rapier's physics steps.
+    pub physics: Duration,
+    /// Rotor commands, rotor response, thrust, torques, drag and wind written onto the bodies.
+    pub forces: Duration,
+    /// Contact look-ups after each physics step (obstacles, ground).
+    pub contacts: Duration,
+    /// Observations: state reads, range-finder rays, sensor noise, action history.
+    pub observation: Duration,
+    /// Reward terms and the episode's rules (goals, bounds, tilt, success).
+    pub rules: Duration,
+    /// Episode resets (spawn draw, perturbation draw, body replaced).
+    pub resets: Duration,
+}
+
+impl StepTimes {
+    /// The sum of every share.
+    pub fn total(&self) -> Duration {
+        self.physics + self.forces + self.contacts + self.observation + self.rules + self.resets
+    }
+
+    /// `self + other`, share by share.
+    pub fn add(&mut self, other: &StepTimes) {
+        self.physics += other.physics;
+        self.forces += other.forces;
+        self.contacts += other.contacts;
+        self.observation += other.observation;
+        self.rules += other.rules;
+        self.resets += other.resets;
+    }
+}
+
+/// A stopwatch that charges the time since its last lap to one share of [`StepTimes`], or does
+/// nothing (not even read the clock) when timing is off.
+pub struct Laps(Option<Instant>);
+
+impl Laps {
+    /// Starts timing when `on`.
+    pub fn start(on: bool) -> Laps {
+        Laps(on.then(Instant::now))
+    }
+
+    /// Adds the time since the last lap to `share` (when timing).
+    pub fn lap(&mut self, share: &mut Duration) {
+        if let Some(t) = &mut self.0 {
+            let now = Instant::now();
+            *share += now - *t;
+            *t = now;
         }
     }
 }

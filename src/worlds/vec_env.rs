@@ -8,7 +8,7 @@
 //! Episode seeds come from the vector's own seeded generator, drawn in world order, so a run is
 //! the same whether the worlds step on one thread or many.
 
-use super::group::{Separate, WorldGroup};
+use super::group::{Separate, StepTimes, WorldGroup};
 use super::{kind, make_world, ActionSpace, Info, Outcome, Step, World, MAX_REWARD_TERMS};
 use crate::config::Config;
 use crate::parallel::Lanes;
@@ -345,6 +345,27 @@ impl VecEnv {
                 g.set_randomize_strength(j, strength);
             }
         }
+    }
+
+    /// Starts (from zero) or stops keeping each group's [`StepTimes`].
+    pub fn set_step_timing(&mut self, on: bool) {
+        for g in &mut self.groups {
+            g.set_timing(on);
+        }
+    }
+
+    /// Where the world steps went since timing started, summed over the groups (CPU time: the
+    /// groups on different lanes add up), for worlds that break their steps down.
+    pub fn step_times(&self) -> Option<StepTimes> {
+        let mut total = StepTimes::default();
+        let mut any = false;
+        for g in &self.groups {
+            if let Some(t) = g.step_times() {
+                total.add(&t);
+                any = true;
+            }
+        }
+        any.then_some(total)
     }
 
     /// Episodes finished since the last call.

@@ -23,7 +23,7 @@
 //!
 //! [`Waypoints3dReward`]: crate::config::Waypoints3dReward
 
-use super::group::{replay_in_lock_step, WorldGroup};
+use super::group::{replay_in_lock_step, Laps, StepTimes, WorldGroup};
 use super::quad3d::{base_observation_names, write_goal_relative, HEAD_DIM, ROTOR_NAMES};
 use super::registry::steps_of;
 use super::vehicles::airframe::{make_airframe, Airframe};
@@ -72,6 +72,8 @@ pub struct Waypoints3d {
     fleet: Fleet,
     flights: Vec<Flight>,
     max_steps: u32,
+    /// Where the steps went, while timing ([`WorldGroup::set_timing`]).
+    times: Option<StepTimes>,
 }
 
 impl Waypoints3d {
@@ -127,6 +129,7 @@ impl Waypoints3d {
             fleet,
             flights,
             max_steps,
+            times: None,
         };
         w.reset_all();
         w
@@ -210,6 +213,7 @@ impl Waypoints3d {
 
     /// Starts vehicle `i`'s next episode from `seed`.
     fn reset_flight(&mut self, i: usize, seed: u64, obs: &mut [f32]) {
+        let mut laps = Laps::start(self.times.is_some());
         self.flights[i].domain.draw(seed);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let j = self.cfg.start_jitter;
@@ -223,6 +227,9 @@ impl Waypoints3d {
         self.restart(i, start, Vector::ZERO, rng.random(), obs);
         self.flights[i].target = self.draw_target(i, start);
         self.write_obs(i, obs);
+        if let Some(t) = self.times.as_mut() {
+            laps.lap(&mut t.resets);
+        }
     }
 
     /// A target for vehicle `i` uniform in the target box, at least `min_target_distance` from
@@ -261,6 +268,8 @@ impl Waypoints3d {
     fn step_flights(&mut self, actions: &[f32], obs: &mut [f32], steps: &mut [Step]) {
         let n = self.flights.len();
         let d = World::obs_dim(self);
+        let mut laps = Laps::start(self.times.is_some());
+        let mut t = StepTimes::default();
         let mut clamped = Vec::with_capacity(n);
         for (i, f) in self.flights.iter_mut().enumerate() {
             let action = &actions[i * 4..(i + 1) * 4];
@@ -285,7 +294,9 @@ impl Waypoints3d {
                     body.add_force(w.force(dt), false);
                 }
             }
+            laps.lap(&mut t.forces);
             self.fleet.step();
+            laps.lap(&mut t.physics);
             for (i, hit) in grounded.iter_mut().enumerate() {
                 if !*hit && self.fleet.touching_ground(i) {
                     *hit = true;
@@ -293,19 +304,32 @@ impl Waypoints3d {
                     flying -= 1;
                 }
             }
+            laps.lap(&mut t.contacts);
             if flying == 0 {
                 break;
             }
         }
         for i in 0..n {
             let row = &mut obs[i * d..(i + 1) * d];
-            steps[i] = self.finish_step(i, clamped[i], grounded[i], row);
+            steps[i] = self.finish_step(i, clamped[i], grounded[i], row, &mut laps, &mut t);
+        }
+        if let Some(times) = self.times.as_mut() {
+            times.add(&t);
         }
     }
 
     /// Vehicle `i`'s episode after its control step with action `a` (`grounded`: it touched
-    /// the ground): its next observation into `obs`, and the step's result.
-    fn finish_step(&mut self, i: usize, a: [f32; 4], grounded: bool, obs: &mut [f32]) -> Step {
+    /// the ground): its next observation into `obs`, and the step's result (its rules and its
+    /// observation timed by `laps` into `t`).
+    fn finish_step(
+        &mut self,
+        i: usize,
+        a: [f32; 4],
+        grounded: bool,
+        obs: &mut [f32],
+        laps: &mut Laps,
+        t: &mut StepTimes,
+    ) -> Step {
         let f = &mut self.flights[i];
         f.history.rotate_right(4);
         f.history[..4].copy_from_slice(&a);
@@ -348,7 +372,9 @@ impl Waypoints3d {
         let mut info = end.info(end.ended() && enough, f.picked);
         info.distance = Some((f.target - p).length());
         info.terms[..4].copy_from_slice(&terms);
+        laps.lap(&mut t.rules);
         self.write_obs(i, obs);
+        laps.lap(&mut t.observation);
         end.step(info)
     }
 }
@@ -417,6 +443,12 @@ impl WorldGroup for Waypoints3d {
     }
     fn replay(&mut self, episodes: &[(u64, &[f32])], obs: &mut [f32], steps: &mut [Step]) {
         replay_in_lock_step(self, episodes, obs, steps);
+    }
+    fn set_timing(&mut self, on: bool) {
+        self.times = on.then(StepTimes::default);
+    }
+    fn step_times(&self) -> Option<StepTimes> {
+        self.times
     }
 }
 

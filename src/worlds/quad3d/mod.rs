@@ -48,7 +48,7 @@ pub use hover::{hover3d, hover3d_task};
 pub use mission::{mission3d, mission3d_task};
 pub use navigate::{navigate3d, navigate3d_task};
 
-use super::group::{replay_in_lock_step, WorldGroup};
+use super::group::{replay_in_lock_step, Laps, StepTimes, WorldGroup};
 use super::registry::steps_of;
 use super::vehicles::domain::{Disturbance, EpisodeDomain, Perturbation, SensorNoise};
 pub use super::vehicles::fleet::obstacle_collider;
@@ -277,6 +277,18 @@ impl QuadSim {
     /// stopped at that physics step (its state is the one there; its body, left to rapier, is
     /// replaced at its next restart).
     pub fn step_all(&mut self, rpm_cmds: &[[f32; 4]], collided: &mut [bool]) {
+        self.step_all_timed(rpm_cmds, collided, None);
+    }
+
+    /// [`QuadSim::step_all`], charging its forces, physics and contact look-ups to `times`.
+    pub fn step_all_timed(
+        &mut self,
+        rpm_cmds: &[[f32; 4]],
+        collided: &mut [bool],
+        mut times: Option<&mut StepTimes>,
+    ) {
+        let mut laps = Laps::start(times.is_some());
+        let mut t = StepTimes::default();
         let dt = self.fleet.dt();
         let mut limited = Vec::with_capacity(self.drones.len());
         for (d, &cmd) in self.drones.iter_mut().zip(rpm_cmds) {
@@ -296,7 +308,9 @@ impl QuadSim {
                     body.add_force(w.force(dt), false);
                 }
             }
+            laps.lap(&mut t.forces);
             self.fleet.step();
+            laps.lap(&mut t.physics);
             for (i, hit) in collided.iter_mut().enumerate() {
                 if !*hit && self.fleet.touching_obstacle(i) {
                     *hit = true;
@@ -305,9 +319,13 @@ impl QuadSim {
                     flying -= 1;
                 }
             }
+            laps.lap(&mut t.contacts);
             if flying == 0 {
                 break;
             }
+        }
+        if let Some(times) = times.as_mut() {
+            times.add(&t);
         }
     }
 
@@ -404,6 +422,8 @@ pub struct Quad3d {
     sim: QuadSim,
     episodes: Vec<Episode>,
     hold_steps: u32,
+    /// Where the steps went, while timing ([`WorldGroup::set_timing`]).
+    times: Option<StepTimes>,
 }
 
 impl Quad3d {
@@ -431,6 +451,7 @@ impl Quad3d {
             sim,
             episodes,
             hold_steps,
+            times: None,
         };
         w.reset_all();
         w
@@ -512,10 +533,14 @@ impl Quad3d {
 
     /// Starts drone `i`'s next episode from `seed`: its start, its perturbation.
     fn reset_drone(&mut self, i: usize, seed: u64, obs: &mut [f32]) {
+        let mut laps = Laps::start(self.times.is_some());
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let p = self.draw_spawn(&mut rng);
         self.episodes[i].domain.draw(seed);
         self.restart(i, p, obs);
+        if let Some(t) = self.times.as_mut() {
+            laps.lap(&mut t.resets);
+        }
     }
 
     /// Draws a start from the task's spawn distribution.
@@ -623,6 +648,8 @@ impl Quad3d {
     fn step_drones(&mut self, actions: &[f32], obs: &mut [f32], steps: &mut [Step]) {
         let n = self.episodes.len();
         let d = World::obs_dim(self);
+        let mut laps = Laps::start(self.times.is_some());
+        let mut t = StepTimes::default();
         let mut clamped = Vec::with_capacity(n);
         let mut rpm = Vec::with_capacity(n);
         for (i, e) in self.episodes.iter_mut().enumerate() {
@@ -633,16 +660,31 @@ impl Quad3d {
             clamped.push(a);
         }
         let mut collided = vec![false; n];
-        self.sim.step_all(&rpm, &mut collided);
+        laps.lap(&mut t.forces);
+        let timed = self.times.is_some().then_some(&mut t);
+        self.sim.step_all_timed(&rpm, &mut collided, timed);
+        let mut laps = Laps::start(self.times.is_some());
         for i in 0..n {
             let row = &mut obs[i * d..(i + 1) * d];
-            steps[i] = self.finish_step(i, clamped[i], collided[i], row);
+            steps[i] = self.finish_step(i, clamped[i], collided[i], row, &mut laps, &mut t);
+        }
+        if let Some(times) = self.times.as_mut() {
+            times.add(&t);
         }
     }
 
     /// Drone `i`'s episode after its control step with action `a` (`collided`: it touched an
-    /// obstacle): its next observation into `obs`, and the step's result.
-    fn finish_step(&mut self, i: usize, a: [f32; 4], collided: bool, obs: &mut [f32]) -> Step {
+    /// obstacle): its next observation into `obs`, and the step's result (its rules and its
+    /// observation timed by `laps` into `t`).
+    fn finish_step(
+        &mut self,
+        i: usize,
+        a: [f32; 4],
+        collided: bool,
+        obs: &mut [f32],
+        laps: &mut Laps,
+        t: &mut StepTimes,
+    ) -> Step {
         let e = &mut self.episodes[i];
         e.history.rotate_right(4);
         e.history[..4].copy_from_slice(&a);
@@ -680,7 +722,9 @@ impl Quad3d {
         let mut info = end.info(end.truncated && held, 0);
         info.distance = Some((last - p).length());
         self.reward_terms_of(i, &mut info.terms);
+        laps.lap(&mut t.rules);
         self.write_obs(i, obs);
+        laps.lap(&mut t.observation);
         end.step(info)
     }
 }
@@ -748,6 +792,12 @@ impl WorldGroup for Quad3d {
     }
     fn replay(&mut self, episodes: &[(u64, &[f32])], obs: &mut [f32], steps: &mut [Step]) {
         replay_in_lock_step(self, episodes, obs, steps);
+    }
+    fn set_timing(&mut self, on: bool) {
+        self.times = on.then(StepTimes::default);
+    }
+    fn step_times(&self) -> Option<StepTimes> {
+        self.times
     }
 }
 
