@@ -27,6 +27,13 @@ pub struct BenchRow {
 pub fn world_throughput(config: &Config, num_envs: usize, threads: usize, budget: Duration) -> f64 {
     let lanes = (threads > 1).then(|| Arc::new(Lanes::new(threads).expect("helper threads")));
     let mut env = VecEnv::from_config(config, num_envs, 1, lanes);
+    let (steps, wall) = step_randomly(&mut env, budget);
+    steps as f64 / wall.as_secs_f64()
+}
+
+/// Steps `env` with uniformly random actions, 64 steps at a time, for about `budget`; returns
+/// the env steps taken and the time they took.
+fn step_randomly(env: &mut VecEnv, budget: Duration) -> (u64, Duration) {
     let mut act = random_actor(env.action_space().clone(), env.obs_dim(), 2);
     let mut actions = Vec::new();
     let start = Instant::now();
@@ -36,9 +43,9 @@ pub fn world_throughput(config: &Config, num_envs: usize, threads: usize, budget
             act(&env.obs, &mut actions).expect("random actions cannot fail");
             env.step(&actions);
         }
-        steps += 64 * num_envs as u64;
+        steps += 64 * env.num_envs() as u64;
     }
-    steps as f64 / start.elapsed().as_secs_f64()
+    (steps, start.elapsed())
 }
 
 /// Where `num_envs` worlds stepped on one thread with random actions spend about `budget`:
@@ -51,18 +58,7 @@ pub fn world_breakdown(
     let mut env = VecEnv::from_config(config, num_envs, 1, None);
     env.set_step_timing(true);
     env.step_times()?;
-    let mut act = random_actor(env.action_space().clone(), env.obs_dim(), 2);
-    let mut actions = Vec::new();
-    let start = Instant::now();
-    let mut steps = 0u64;
-    while start.elapsed() < budget {
-        for _ in 0..64 {
-            act(&env.obs, &mut actions).expect("random actions cannot fail");
-            env.step(&actions);
-        }
-        steps += 64 * num_envs as u64;
-    }
-    let wall = start.elapsed();
+    let (steps, wall) = step_randomly(&mut env, budget);
     Some((steps, wall, env.step_times()?))
 }
 
