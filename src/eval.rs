@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 
 /// How to evaluate.
-#[derive(Clone)]
+#[derive(Debug, Clone)]
 pub struct EvalOptions {
     /// Number of episodes.
     pub episodes: usize,
@@ -25,18 +25,6 @@ pub struct EvalOptions {
     /// The threads the worlds step on (`None`: the calling thread). The episodes are the same
     /// on any number.
     pub lanes: Option<Arc<Lanes>>,
-}
-
-impl std::fmt::Debug for EvalOptions {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("EvalOptions")
-            .field("episodes", &self.episodes)
-            .field("seed", &self.seed)
-            .field("stochastic", &self.stochastic)
-            .field("num_envs", &self.num_envs)
-            .field("threads", &self.lanes.as_ref().map_or(1, |l| l.threads()))
-            .finish()
-    }
 }
 
 /// Worlds that held-out evaluation steps side by side.

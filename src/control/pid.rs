@@ -561,17 +561,22 @@ mod tests {
         assert_eq!(pid.layout.obs_dim, crate::worlds::make_world(&c).obs_dim());
     }
 
-    /// Mean success of 32 held-out hover3d episodes flown by the PID under `sets`.
-    fn hover_success(sets: &[&str]) -> f64 {
-        let c = config("[env]\nname = \"hover3d\"\n", sets);
+    /// The report of `episodes` held-out episodes (seed 3) of `c` flown by the PID.
+    fn pid_report(c: &Config, episodes: usize) -> crate::eval::EvalReport {
         let opts = EvalOptions {
-            episodes: 32,
+            episodes,
             seed: 3,
             ..EvalOptions::default()
         };
-        let mut act = Pid::new(&c, PidGains::default()).unwrap().into_actor();
-        let results = run_episodes_with(&c, &opts, &mut act).unwrap();
-        summarise(&results, &opts).success_rate
+        let mut act = Pid::new(c, PidGains::default()).unwrap().into_actor();
+        let results = run_episodes_with(c, &opts, &mut act).unwrap();
+        summarise(&results, &opts)
+    }
+
+    /// Mean success of 32 held-out hover3d episodes flown by the PID under `sets`.
+    fn hover_success(sets: &[&str]) -> f64 {
+        let c = config("[env]\nname = \"hover3d\"\n", sets);
+        pid_report(&c, 32).success_rate
     }
 
     #[test]
@@ -592,15 +597,7 @@ mod tests {
 
     #[test]
     fn it_hovers_the_nominal_hover3d() {
-        let c = hover();
-        let opts = EvalOptions {
-            episodes: 40,
-            seed: 3,
-            ..EvalOptions::default()
-        };
-        let mut act = Pid::new(&c, PidGains::default()).unwrap().into_actor();
-        let results = run_episodes_with(&c, &opts, &mut act).unwrap();
-        let report = summarise(&results, &opts);
+        let report = pid_report(&hover(), 40);
         assert!(report.success_rate >= 0.9, "{report:?}");
     }
 }

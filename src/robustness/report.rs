@@ -103,18 +103,13 @@ pub fn csv(rows: &[Row]) -> Result<Vec<u8>> {
 
 /// The table `robustness` prints: one line per row, grouped by source.
 pub fn table(rows: &[Row]) -> String {
-    let src_w = rows
-        .iter()
-        .map(|r| r.source.len())
-        .max()
-        .unwrap_or(6)
-        .max(6);
-    let cond_w = rows
-        .iter()
-        .map(|r| r.condition.len())
-        .max()
-        .unwrap_or(9)
-        .max(9);
+    let width = |heading: &str, cell: fn(&Row) -> &str| {
+        rows.iter()
+            .map(|r| cell(r).len())
+            .fold(heading.len(), usize::max)
+    };
+    let src_w = width("source", |r| &r.source);
+    let cond_w = width("condition", |r| &r.condition);
     let oob = rows.iter().any(|r| r.out_of_bounds_rate > 0.0);
     let mut out = format!(
         "{:<src_w$}  {:<cond_w$}  {:>8}  {:>11}  {:>6}  {:>8}{}\n",

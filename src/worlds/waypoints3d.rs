@@ -270,22 +270,21 @@ impl Waypoints3d {
         let d = World::obs_dim(self);
         let mut laps = Laps::start(self.times.is_some());
         let mut t = StepTimes::default();
-        let mut clamped = Vec::with_capacity(n);
         for (i, f) in self.flights.iter_mut().enumerate() {
             let action = &actions[i * 4..(i + 1) * 4];
             let a: [f32; 4] = std::array::from_fn(|k| clamp_action(Some(action[k])));
             f.airframe.command(&f.domain.delay.pass(a));
+            f.history.rotate_right(4);
+            f.history[..4].copy_from_slice(&a);
             f.at_contact = None;
-            clamped.push(a);
         }
         let dt = self.fleet.dt();
         let first = self.flights[0].airframe.as_ref();
         let substeps = (first.physics_hz() / first.control_hz()).max(1);
-        let mut grounded = vec![false; n];
         let mut flying = n;
         for _ in 0..substeps {
             for (i, f) in self.flights.iter_mut().enumerate() {
-                if grounded[i] {
+                if f.at_contact.is_some() {
                     continue;
                 }
                 let body = self.fleet.body_mut(i);
@@ -297,10 +296,9 @@ impl Waypoints3d {
             laps.lap(&mut t.forces);
             self.fleet.step();
             laps.lap(&mut t.physics);
-            for (i, hit) in grounded.iter_mut().enumerate() {
-                if !*hit && self.fleet.touching_ground(i) {
-                    *hit = true;
-                    self.flights[i].at_contact = Some(QuadState::of(self.fleet.body(i)));
+            for (i, f) in self.flights.iter_mut().enumerate() {
+                if f.at_contact.is_none() && self.fleet.touching_ground(i) {
+                    f.at_contact = Some(QuadState::of(self.fleet.body(i)));
                     flying -= 1;
                 }
             }
@@ -311,29 +309,25 @@ impl Waypoints3d {
         }
         for i in 0..n {
             let row = &mut obs[i * d..(i + 1) * d];
-            steps[i] = self.finish_step(i, clamped[i], grounded[i], row, &mut laps, &mut t);
+            steps[i] = self.finish_step(i, row, &mut laps, &mut t);
         }
         if let Some(times) = self.times.as_mut() {
             times.add(&t);
         }
     }
 
-    /// Vehicle `i`'s episode after its control step with action `a` (`grounded`: it touched
-    /// the ground): its next observation into `obs`, and the step's result (its rules and its
-    /// observation timed by `laps` into `t`).
+    /// Vehicle `i`'s episode after its control step (its action is already in its history; it
+    /// touched the ground when it has a state at contact): its next observation into `obs`, and
+    /// the step's result (its rules and its observation timed by `laps` into `t`).
     fn finish_step(
         &mut self,
         i: usize,
-        a: [f32; 4],
-        grounded: bool,
         obs: &mut [f32],
         laps: &mut Laps,
         t: &mut StepTimes,
     ) -> Step {
-        let f = &mut self.flights[i];
-        f.history.rotate_right(4);
-        f.history[..4].copy_from_slice(&a);
-        f.steps += 1;
+        self.flights[i].steps += 1;
+        let grounded = self.flights[i].at_contact.is_some();
 
         let mut terms = [0.0f32; 4];
         let s = self.state_of(i);

@@ -101,6 +101,8 @@ struct Drone {
     vehicle: Quadrotor,
     disturbance: Option<Disturbance>,
     at_contact: Option<QuadState>,
+    /// The rotor commands held over the current control step (after the rotors' limits).
+    held: [f32; 4],
 }
 
 impl Drone {
@@ -118,6 +120,7 @@ impl Drone {
         let disturbance = Disturbance::new(perturbation, cfg.mass * cfg.gravity, seed);
         let body = vehicle.build(position, rotation);
         let drone = Drone {
+            held: vehicle.rpm,
             vehicle,
             disturbance,
             at_contact: None,
@@ -257,9 +260,8 @@ impl QuadSim {
     /// obstacle.
     pub fn step_rpm(&mut self, rpm_cmd: [f32; 4]) -> bool {
         assert_eq!(self.len(), 1, "step_rpm flies a scene of one drone");
-        let mut collided = [false];
-        self.step_all(&[rpm_cmd], &mut collided);
-        collided[0]
+        self.step_all(&[rpm_cmd]);
+        self.collided(0)
     }
 
     /// Advances drone 0 (the only drone) one control step with motor commands in [−1, 1];
@@ -273,37 +275,35 @@ impl QuadSim {
     }
 
     /// Advances every drone one control step, drone `i` holding the rotor commands
-    /// `rpm_cmds[i]`. Sets `collided[i]` when drone `i` touched an obstacle: its control step
-    /// stopped at that physics step (its state is the one there; its body, left to rapier, is
+    /// `rpm_cmds[i]`. A drone that touches an obstacle stops its control step at that physics
+    /// step ([`QuadSim::collided`]; its state is the one there, its body, left to rapier, is
     /// replaced at its next restart).
-    pub fn step_all(&mut self, rpm_cmds: &[[f32; 4]], collided: &mut [bool]) {
-        self.step_all_timed(rpm_cmds, collided, None);
+    pub fn step_all(&mut self, rpm_cmds: &[[f32; 4]]) {
+        self.step_all_timed(rpm_cmds, None);
+    }
+
+    /// Whether drone `i` touched an obstacle in the control step just flown.
+    pub fn collided(&self, i: usize) -> bool {
+        self.drones[i].at_contact.is_some()
     }
 
     /// [`QuadSim::step_all`], charging its forces, physics and contact look-ups to `times`.
-    pub fn step_all_timed(
-        &mut self,
-        rpm_cmds: &[[f32; 4]],
-        collided: &mut [bool],
-        mut times: Option<&mut StepTimes>,
-    ) {
+    pub fn step_all_timed(&mut self, rpm_cmds: &[[f32; 4]], mut times: Option<&mut StepTimes>) {
         let mut laps = Laps::start(times.is_some());
         let mut t = StepTimes::default();
         let dt = self.fleet.dt();
-        let mut limited = Vec::with_capacity(self.drones.len());
         for (d, &cmd) in self.drones.iter_mut().zip(rpm_cmds) {
             d.at_contact = None;
-            limited.push(d.vehicle.limit_commands(cmd));
+            d.held = d.vehicle.limit_commands(cmd);
         }
-        collided.fill(false);
         let mut flying = self.drones.len();
         for _ in 0..self.substeps() {
             for (i, d) in self.drones.iter_mut().enumerate() {
-                if collided[i] {
+                if d.at_contact.is_some() {
                     continue;
                 }
                 let body = self.fleet.body_mut(i);
-                d.vehicle.apply(body, limited[i], dt);
+                d.vehicle.apply(body, d.held, dt);
                 if let Some(w) = d.disturbance.as_mut() {
                     body.add_force(w.force(dt), false);
                 }
@@ -311,11 +311,9 @@ impl QuadSim {
             laps.lap(&mut t.forces);
             self.fleet.step();
             laps.lap(&mut t.physics);
-            for (i, hit) in collided.iter_mut().enumerate() {
-                if !*hit && self.fleet.touching_obstacle(i) {
-                    *hit = true;
-                    let b = self.fleet.body(i);
-                    self.drones[i].at_contact = Some(QuadState::of(b));
+            for (i, d) in self.drones.iter_mut().enumerate() {
+                if d.at_contact.is_none() && self.fleet.touching_obstacle(i) {
+                    d.at_contact = Some(QuadState::of(self.fleet.body(i)));
                     flying -= 1;
                 }
             }
@@ -424,6 +422,8 @@ pub struct Quad3d {
     hold_steps: u32,
     /// Where the steps went, while timing ([`WorldGroup::set_timing`]).
     times: Option<StepTimes>,
+    /// Each drone's rotor commands for the control step being flown.
+    rpm_cmds: Vec<[f32; 4]>,
 }
 
 impl Quad3d {
@@ -452,6 +452,7 @@ impl Quad3d {
             episodes,
             hold_steps,
             times: None,
+            rpm_cmds: vec![[0.0; 4]; n],
         };
         w.reset_all();
         w
@@ -650,45 +651,39 @@ impl Quad3d {
         let d = World::obs_dim(self);
         let mut laps = Laps::start(self.times.is_some());
         let mut t = StepTimes::default();
-        let mut clamped = Vec::with_capacity(n);
-        let mut rpm = Vec::with_capacity(n);
-        for (i, e) in self.episodes.iter_mut().enumerate() {
+        for (i, (e, rpm)) in self.episodes.iter_mut().zip(&mut self.rpm_cmds).enumerate() {
             let action = &actions[i * 4..(i + 1) * 4];
             let a: [f32; 4] = std::array::from_fn(|k| super::clamp_action(Some(action[k])));
             let vehicle = self.sim.vehicle_of(i);
-            rpm.push(e.domain.delay.pass(a).map(|c| vehicle.command_to_rpm(c)));
-            clamped.push(a);
+            *rpm = e.domain.delay.pass(a).map(|c| vehicle.command_to_rpm(c));
+            e.history.rotate_right(4);
+            e.history[..4].copy_from_slice(&a);
         }
-        let mut collided = vec![false; n];
         laps.lap(&mut t.forces);
         let timed = self.times.is_some().then_some(&mut t);
-        self.sim.step_all_timed(&rpm, &mut collided, timed);
+        self.sim.step_all_timed(&self.rpm_cmds, timed);
         let mut laps = Laps::start(self.times.is_some());
         for i in 0..n {
             let row = &mut obs[i * d..(i + 1) * d];
-            steps[i] = self.finish_step(i, clamped[i], collided[i], row, &mut laps, &mut t);
+            steps[i] = self.finish_step(i, row, &mut laps, &mut t);
         }
         if let Some(times) = self.times.as_mut() {
             times.add(&t);
         }
     }
 
-    /// Drone `i`'s episode after its control step with action `a` (`collided`: it touched an
-    /// obstacle): its next observation into `obs`, and the step's result (its rules and its
-    /// observation timed by `laps` into `t`).
+    /// Drone `i`'s episode after its control step (its action is already in its history): its
+    /// next observation into `obs`, and the step's result (its rules and its observation timed
+    /// by `laps` into `t`).
     fn finish_step(
         &mut self,
         i: usize,
-        a: [f32; 4],
-        collided: bool,
         obs: &mut [f32],
         laps: &mut Laps,
         t: &mut StepTimes,
     ) -> Step {
-        let e = &mut self.episodes[i];
-        e.history.rotate_right(4);
-        e.history[..4].copy_from_slice(&a);
-        e.steps += 1;
+        self.episodes[i].steps += 1;
+        let collided = self.sim.collided(i);
         self.advance_goal(i);
         let s = self.sim.state_of(i);
         let p = s.position;
