@@ -470,8 +470,9 @@ pub fn load_policy(path: &Path) -> Result<(ActorCritic, Config, Checkpoint), Che
         ));
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    let mut policy = ActorCritic::new(
+    let mut policy = ActorCritic::for_algo(
         &config.policy,
+        config.train.algo,
         world.obs_dim(),
         &world.action_space(),
         &mut rng,

@@ -28,6 +28,12 @@ pub struct UpdateStats {
     pub learning_rate: f32,
     /// Global gradient norm before clipping (mean over steps).
     pub grad_norm: f32,
+    /// SAC and TD3: the critics' mean Q on their batches.
+    pub q_value: Option<f32>,
+    /// SAC: the entropy temperature α.
+    pub temperature: Option<f32>,
+    /// SAC and TD3: transitions in the replay buffer.
+    pub buffer_size: Option<u64>,
 }
 
 /// Episodes the rolling statistics average over (as Stable-Baselines3's `ep_info_buffer`).
@@ -78,7 +84,7 @@ pub fn term_columns(names: &[&str]) -> Vec<String> {
 }
 
 /// Column names of `metrics.csv`, in order.
-pub const COLUMNS: [&str; 17] = [
+pub const COLUMNS: [&str; 20] = [
     "env_steps",
     "episodes",
     "mean_return",
@@ -93,6 +99,9 @@ pub const COLUMNS: [&str; 17] = [
     "explained_variance",
     "learning_rate",
     "grad_norm",
+    "q_value",
+    "temperature",
+    "buffer_size",
     "steps_per_second",
     "wall_s",
     "eval_success_rate",
@@ -117,6 +126,9 @@ impl MetricsRow {
             format!("{:.4}", s.explained_variance),
             format!("{:.3e}", s.learning_rate),
             format!("{:.4}", s.grad_norm),
+            s.q_value.map(|v| format!("{v:.4}")).unwrap_or_default(),
+            s.temperature.map(|v| format!("{v:.5}")).unwrap_or_default(),
+            s.buffer_size.map(|v| v.to_string()).unwrap_or_default(),
             format!("{:.0}", self.steps_per_second),
             format!("{:.2}", self.wall_s),
             self.eval_success_rate
@@ -397,6 +409,9 @@ pub fn read_metrics_with_terms(
                 explained_variance: num("explained_variance")?,
                 learning_rate: num("learning_rate")?,
                 grad_norm: num("grad_norm")?,
+                q_value: get("q_value")?.map(|v| v as f32),
+                temperature: get("temperature")?.map(|v| v as f32),
+                buffer_size: get("buffer_size")?.map(|v| v as u64),
             },
             steps_per_second: num("steps_per_second")?,
             wall_s: num("wall_s")?,

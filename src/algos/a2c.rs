@@ -113,6 +113,7 @@ impl Algorithm for A2c {
                 explained_variance: explained_variance(&r.values, &r.returns),
                 learning_rate: batch.learning_rate as f32,
                 grad_norm: norm,
+                ..UpdateStats::default()
             },
             first_ratio_deviation: None,
         };

@@ -8,6 +8,54 @@ use crate::snapshot::Snapshot;
 use candle_core::backprop::GradStore;
 use candle_core::{Result, Tensor, Var};
 
+/// The constants of one Adam step.
+#[derive(Debug, Clone, Copy)]
+pub struct AdamStep {
+    /// Learning rate.
+    pub lr: f64,
+    /// ε, outside the square root.
+    pub eps: f64,
+    /// β₁.
+    pub beta_1: f64,
+    /// β₂.
+    pub beta_2: f64,
+    /// Decoupled weight decay (0 = none).
+    pub weight_decay: f64,
+    /// The step's number, counting from 1 (for the bias corrections).
+    pub t: f64,
+}
+
+/// One Adam step of one flat vector `theta` with gradient `g` and moments `m`, `v`, each
+/// gradient first scaled by `coef` when `coef < 1` (a folded norm clip): the one pass every
+/// fused optimiser makes.
+pub fn adam_update(
+    theta: &mut [f32],
+    g: &[f32],
+    m: &mut [f32],
+    v: &mut [f32],
+    coef: f32,
+    s: &AdamStep,
+) {
+    let (lr, eps) = (s.lr as f32, s.eps as f32);
+    let (b1, b2) = (s.beta_1 as f32, s.beta_2 as f32);
+    let (c1, c2) = ((1.0 - s.beta_1) as f32, (1.0 - s.beta_2) as f32);
+    let hat_1 = (1.0 / (1.0 - s.beta_1.powf(s.t))) as f32;
+    let hat_2 = (1.0 / (1.0 - s.beta_2.powf(s.t))) as f32;
+    let decay = (s.lr.mul_add(-s.weight_decay, 1.0)) as f32;
+    let decays = s.weight_decay > 0.0;
+    for (((th, &g), m), v) in theta.iter_mut().zip(g).zip(m).zip(v) {
+        let g = if coef < 1.0 { g * coef } else { g };
+        if decays {
+            *th *= decay;
+        }
+        *m = b1 * *m + c1 * g;
+        *v = b2 * *v + c2 * (g * g);
+        let m_hat = *m * hat_1;
+        let v_hat = *v * hat_2;
+        *th -= (m_hat * lr) / (v_hat.sqrt() + eps);
+    }
+}
+
 /// The update rule and its running statistics.
 #[derive(Debug, Clone)]
 enum Rule {
@@ -105,24 +153,15 @@ impl FusedOptimizer {
                     v,
                     t,
                 } => {
-                    let (b1, b2) = (*beta_1 as f32, *beta_2 as f32);
-                    let (c1, c2) = ((1.0 - *beta_1) as f32, (1.0 - *beta_2) as f32);
-                    let hat_1 = (1.0 / (1.0 - beta_1.powf(*t))) as f32;
-                    let hat_2 = (1.0 / (1.0 - beta_2.powf(*t))) as f32;
-                    let decay = (self.lr.mul_add(-*weight_decay, 1.0)) as f32;
-                    let decays = *weight_decay > 0.0;
-                    for (((th, &g), m), v) in theta.iter_mut().zip(g).zip(&mut m[i]).zip(&mut v[i])
-                    {
-                        let g = if coef < 1.0 { g * coef } else { g };
-                        if decays {
-                            *th *= decay;
-                        }
-                        *m = b1 * *m + c1 * g;
-                        *v = b2 * *v + c2 * (g * g);
-                        let m_hat = *m * hat_1;
-                        let v_hat = *v * hat_2;
-                        *th -= (m_hat * lr) / (v_hat.sqrt() + eps);
-                    }
+                    let step = AdamStep {
+                        lr: self.lr,
+                        eps: self.eps,
+                        beta_1: *beta_1,
+                        beta_2: *beta_2,
+                        weight_decay: *weight_decay,
+                        t: *t,
+                    };
+                    adam_update(&mut theta, g, &mut m[i], &mut v[i], coef, &step);
                 }
                 Rule::RmsProp { alpha, v } => {
                     let (a, c) = (*alpha as f32, (1.0 - *alpha) as f32);

@@ -4,11 +4,14 @@
 pub mod a2c;
 pub mod fused_optim;
 pub mod gae;
+pub mod off_policy;
 pub mod on_policy;
 pub mod optim;
 pub mod ppo;
 pub mod reinforce;
 pub mod rollout;
+pub mod sac;
+pub mod td3;
 
 pub use crate::metrics::UpdateStats;
 
@@ -66,7 +69,9 @@ pub struct Update {
     pub first_ratio_deviation: Option<f32>,
 }
 
-/// An on-policy learner: one call collects experience with `policy` and improves it.
+/// A learner: one call collects experience with `policy` and improves it (on-policy: one
+/// rollout and its update; off-policy: `n_steps` steps of every world with the gradient updates
+/// they owe).
 pub trait Algorithm {
     /// Collects a batch from `env` and updates `policy`; `progress` ∈ [0, 1] is the fraction of
     /// the run done (for learning-rate decay).
@@ -100,6 +105,8 @@ pub const REGISTRY: &[(AlgoName, Build)] = &[
     (AlgoName::Reinforce, reinforce::build),
     (AlgoName::A2c, a2c::build),
     (AlgoName::Ppo, ppo::build),
+    (AlgoName::Sac, sac::build),
+    (AlgoName::Td3, td3::build),
 ];
 
 /// Builds the algorithm the config names, with its optimiser over `policy`'s variables.

@@ -199,6 +199,7 @@ impl Sums {
             explained_variance,
             learning_rate: learning_rate as f32,
             grad_norm: mean(s.grad_norm),
+            ..UpdateStats::default()
         }
     }
 }

@@ -199,6 +199,7 @@ impl Algorithm for Reinforce {
                 explained_variance: explained_variance(&values, &batch.returns),
                 learning_rate: self.cfg.learning_rate as f32,
                 grad_norm: norm,
+                ..UpdateStats::default()
             },
             first_ratio_deviation: None,
         })

@@ -48,7 +48,7 @@ pub fn rollout_steps(config: &Config) -> Option<(&'static str, usize)> {
     match config.train.algo {
         AlgoName::Ppo => Some(("ppo.n_steps", config.ppo.n_steps)),
         AlgoName::A2c => Some(("a2c.n_steps", config.a2c.n_steps)),
-        AlgoName::Reinforce | AlgoName::Mc => None,
+        AlgoName::Reinforce | AlgoName::Mc | AlgoName::Sac | AlgoName::Td3 => None,
     }
 }
 

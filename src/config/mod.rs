@@ -14,6 +14,7 @@ mod env;
 mod landing2d;
 pub mod limits;
 mod mc;
+mod off_policy;
 mod on_policy;
 mod policy;
 mod ppo;
@@ -29,6 +30,7 @@ pub use env::*;
 pub use landing2d::*;
 pub use limits::WorldChecks;
 pub use mc::*;
+pub use off_policy::{OffPolicyKeys, SacConfig, Td3Config};
 pub use on_policy::OnPolicyKeys;
 pub use policy::*;
 pub use ppo::*;
@@ -87,6 +89,10 @@ pub struct Config {
     pub a2c: A2cConfig,
     /// PPO hyperparameters.
     pub ppo: PpoConfig,
+    /// TD3 hyperparameters.
+    pub td3: Td3Config,
+    /// SAC hyperparameters.
+    pub sac: SacConfig,
     /// Physics, targets and reward constants of `targets2d`.
     pub targets2d: Targets2dConfig,
     /// Tabular Monte Carlo control hyperparameters.
@@ -295,9 +301,21 @@ impl Config {
         self.reinforce.validate(&mut c);
         self.a2c.validate(&mut c);
         self.ppo.validate(&mut c);
+        self.td3.validate(&mut c);
+        self.sac.validate(&mut c);
         self.targets2d.validate(&mut c);
         self.mc.validate(&mut c);
         self.randomize.validate(&mut c, self.env.name);
+        c.check(
+            !(self.train.algo.is_off_policy() && self.policy.shared_trunk),
+            "policy.shared_trunk",
+            || {
+                format!(
+                    "`{}` trains separate actor and critic networks; expected false",
+                    self.train.algo.as_str()
+                )
+            },
+        );
         limits::check_bounds(self, &mut c, world);
         match c.first {
             Some(e) => Err(e),

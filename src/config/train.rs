@@ -13,6 +13,11 @@ pub enum AlgoName {
     A2c,
     /// Proximal policy optimisation with a clipped ratio.
     Ppo,
+    /// Soft actor-critic: off-policy, a squashed Gaussian actor, twin critics, a tuned entropy
+    /// temperature.
+    Sac,
+    /// Twin delayed DDPG: off-policy, a deterministic actor, twin critics, target smoothing.
+    Td3,
     /// Tabular first-visit Monte Carlo control with ε-greedy exploration (after “Using Monte-Carlo Reinforcement Learning to Train a Drone Simulation within a 2D PyGame Environment”).
     Mc,
 }
@@ -24,8 +29,16 @@ impl AlgoName {
             AlgoName::Reinforce => "reinforce",
             AlgoName::A2c => "a2c",
             AlgoName::Ppo => "ppo",
+            AlgoName::Sac => "sac",
+            AlgoName::Td3 => "td3",
             AlgoName::Mc => "mc",
         }
+    }
+
+    /// Whether the algorithm learns off-policy from a replay buffer (SAC, TD3); its actor then
+    /// ends in tanh and acts in a continuous action space of [−1, 1].
+    pub fn is_off_policy(self) -> bool {
+        matches!(self, AlgoName::Sac | AlgoName::Td3)
     }
 
     /// Whether the algorithm is tabular (no network): `mc`.

@@ -124,8 +124,15 @@ pub fn estimate(config: &Config) -> Estimate {
     // GAE temporaries and PPO's shuffled index (8 bytes): obs_dim + width + 10 floats, twice over
     // for the headroom of vectors that grow by doubling.
     let per_sample = (obs_dim + width + 10.0) * f32s * 2.0;
-    let rollout = match rollout_steps(config) {
-        Some((_, steps)) => {
+    let rollout = match (replay_buffer(config), rollout_steps(config)) {
+        (Some((_, capacity, batch)), _) => {
+            // The buffer's transitions, a copy of them while a training state is written, and
+            // a batch's activations for each of the five networks an update runs.
+            capacity as f64 * transition_floats(obs_dim, width) * f32s * 2.0
+                + activations(batch as f64) * 3.0
+                + activations(n)
+        }
+        (None, Some((_, steps))) => {
             let batch = n * steps as f64;
             let minibatch = match config.train.algo {
                 AlgoName::Ppo => batch.min(config.ppo.minibatch_size as f64),
@@ -133,7 +140,7 @@ pub fn estimate(config: &Config) -> Estimate {
             };
             batch * per_sample + activations(minibatch) + activations(n)
         }
-        None => {
+        (None, None) => {
             // REINFORCE keeps one whole episode per world, copies it into one batch and runs
             // the loss over all of it at once.
             let batch = n * episode_steps(config) as f64;
@@ -146,6 +153,30 @@ pub fn estimate(config: &Config) -> Estimate {
         network,
         table: 0.0,
     }
+}
+
+/// An off-policy run's replay buffer: its key, its capacity in transitions and the batch an
+/// update draws (`None` for the other algorithms).
+pub fn replay_buffer(config: &Config) -> Option<(&'static str, usize, usize)> {
+    match config.train.algo {
+        AlgoName::Td3 => Some((
+            "td3.buffer_size",
+            config.td3.buffer_size,
+            config.td3.batch_size,
+        )),
+        AlgoName::Sac => Some((
+            "sac.buffer_size",
+            config.sac.buffer_size,
+            config.sac.batch_size,
+        )),
+        _ => None,
+    }
+}
+
+/// Floats one stored transition takes: the observation and the next one, the action, the
+/// reward and whether the episode terminated.
+pub fn transition_floats(obs_dim: f64, action_width: f64) -> f64 {
+    2.0 * obs_dim + action_width + 2.0
 }
 
 /// `bytes` as `93.1 GB` (powers of 1024, one decimal).
@@ -187,6 +218,8 @@ pub fn check_memory(
             "policy.hidden".to_string(),
             format!("policy.hidden = {h:?}"),
         )
+    } else if let (true, Some((k, capacity, _))) = (e.rollout > e.worlds, replay_buffer(config)) {
+        (k.to_string(), format!("{k} = {capacity} transitions"))
     } else if e.rollout > e.worlds {
         match rollout_steps(config) {
             Some((k, steps)) => (

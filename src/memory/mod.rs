@@ -36,8 +36,48 @@ impl WorldChecks for Fit {
     }
 
     fn fits(&self, config: &Config, source: &str) -> Result<(), ConfigError> {
+        check_off_policy_actions(config, source)?;
         check_memory(config, source, available_memory())
     }
+}
+
+/// Refuses SAC and TD3 on a world whose actions are not continuous in [−1, 1] (their actors end
+/// in tanh): discrete choices, bits, or a box of other bounds.
+pub fn check_off_policy_actions(config: &Config, source: &str) -> Result<(), ConfigError> {
+    use crate::worlds::ActionSpace;
+    let algo = config.train.algo;
+    if !algo.is_off_policy() {
+        return Ok(());
+    }
+    let space = crate::worlds::make_world(config).action_space();
+    let found = match &space {
+        ActionSpace::Box { low, high }
+            if low.iter().all(|&l| l == -1.0) && high.iter().all(|&h| h == 1.0) =>
+        {
+            return Ok(())
+        }
+        ActionSpace::Box { low, high } => format!(
+            "a box of bounds [{}, {}]",
+            low.first().copied().unwrap_or(0.0),
+            high.first().copied().unwrap_or(0.0)
+        ),
+        ActionSpace::Discrete(n) => format!("{n} discrete choices"),
+        ActionSpace::MultiBinary(n) => format!("{n} on/off bits"),
+    };
+    Err(ConfigError {
+        source: source.to_string(),
+        key: "train.algo".to_string(),
+        expected: format!(
+            "`{}` learns continuous actions in [-1, 1], but {}'s actions are {found}; use \
+             ppo, a2c or reinforce for this world{}",
+            algo.as_str(),
+            config.world_label(),
+            match config.env.name {
+                crate::config::EnvName::Targets2d => " (or targets2d.actions = \"continuous\")",
+                _ => "",
+            }
+        ),
+    })
 }
 
 /// Reads `path` (or the embedded default when `None`), applies `overrides` and checks the

@@ -10,7 +10,7 @@ use super::init::{orthogonal, uniform};
 use super::loss::plain_policy_loss;
 use super::mlp::{Mlp, MlpSpec};
 use super::obs_norm::ObsNorm;
-use crate::config::{Init, PolicySection};
+use crate::config::{AlgoName, Init, PolicySection};
 use crate::spaces::ActionSpace;
 use candle_core::{Device, Result, Tensor, Var};
 use rand::Rng;
@@ -101,6 +101,7 @@ fn shared_trunk_nets(
         out: None,
         activation: cfg.activation,
         layer_norm: cfg.layer_norm,
+        squash: false,
     };
     let trunk = build_net(
         "trunk",
@@ -118,6 +119,7 @@ fn shared_trunk_nets(
         out: Some(out),
         activation: cfg.activation,
         layer_norm: false,
+        squash: false,
     };
     let actor = build_net(
         "policy",
@@ -134,12 +136,14 @@ fn shared_trunk_nets(
     Ok((Some(trunk), actor, critic))
 }
 
-/// A separate policy network (`cfg.hidden`, out `head`) and value network
+/// A separate policy network (`cfg.hidden`, out `head`, ending in tanh when `squash`) and value
+/// network
 /// (`cfg.critic_hidden`, or `cfg.hidden` when that is empty), drawn in that order.
 fn separate_nets(
     cfg: &PolicySection,
     obs_dim: usize,
     head: usize,
+    squash: bool,
     rng: &mut impl Rng,
 ) -> Result<Nets> {
     let critic_hidden = if cfg.critic_hidden.is_empty() {
@@ -153,10 +157,14 @@ fn separate_nets(
         out: Some(out),
         activation: cfg.activation,
         layer_norm: cfg.layer_norm,
+        squash: false,
     };
     let actor = build_net(
         "policy",
-        &net(&cfg.hidden, head),
+        &MlpSpec {
+            squash,
+            ..net(&cfg.hidden, head)
+        },
         &layer_init(cfg.init, ACTOR_LAST_GAIN),
         rng,
     )?;
@@ -169,6 +177,54 @@ fn separate_nets(
     Ok((None, actor, critic))
 }
 
+/// A Q network of SAC and TD3, named `name`: (observation, action) rows of width `in_dim` → Q,
+/// with `cfg.critic_hidden` (or `cfg.hidden`) layers, initialised as the value network is.
+pub fn q_network(
+    name: &str,
+    cfg: &PolicySection,
+    in_dim: usize,
+    rng: &mut impl Rng,
+) -> Result<Mlp> {
+    let hidden = if cfg.critic_hidden.is_empty() {
+        &cfg.hidden
+    } else {
+        &cfg.critic_hidden
+    };
+    let spec = MlpSpec {
+        in_dim,
+        hidden,
+        out: Some(1),
+        activation: cfg.activation,
+        layer_norm: cfg.layer_norm,
+        squash: false,
+    };
+    build_net(name, &spec, &layer_init(cfg.init, CRITIC_LAST_GAIN), rng)
+}
+
+/// SAC's actor: `cfg.hidden` layers → `2 × width` outputs per observation (the means before the
+/// squashing tanh, then the raw log-stds), initialised as the policy network is.
+pub fn gaussian_actor_network(
+    cfg: &PolicySection,
+    obs_dim: usize,
+    width: usize,
+    rng: &mut impl Rng,
+) -> Result<Mlp> {
+    let spec = MlpSpec {
+        in_dim: obs_dim,
+        hidden: &cfg.hidden,
+        out: Some(2 * width),
+        activation: cfg.activation,
+        layer_norm: cfg.layer_norm,
+        squash: false,
+    };
+    build_net(
+        "sac_actor",
+        &spec,
+        &layer_init(cfg.init, ACTOR_LAST_GAIN),
+        rng,
+    )
+}
+
 impl ActorCritic {
     /// Builds a freshly initialised policy for `action_space`, drawing weights from `rng`.
     pub fn new(
@@ -177,11 +233,33 @@ impl ActorCritic {
         action_space: &ActionSpace,
         rng: &mut impl Rng,
     ) -> Result<ActorCritic> {
+        ActorCritic::build(cfg, obs_dim, action_space, false, rng)
+    }
+
+    /// The policy `algo` trains: for SAC and TD3 the policy network ends in tanh, so that its
+    /// output, the Gaussian's mean, is the squashed deterministic action in [−1, 1].
+    pub fn for_algo(
+        cfg: &PolicySection,
+        algo: AlgoName,
+        obs_dim: usize,
+        action_space: &ActionSpace,
+        rng: &mut impl Rng,
+    ) -> Result<ActorCritic> {
+        ActorCritic::build(cfg, obs_dim, action_space, algo.is_off_policy(), rng)
+    }
+
+    fn build(
+        cfg: &PolicySection,
+        obs_dim: usize,
+        action_space: &ActionSpace,
+        squash: bool,
+        rng: &mut impl Rng,
+    ) -> Result<ActorCritic> {
         let (kind, head) = Distribution::for_action_space(action_space);
         let (trunk, actor, critic) = if cfg.shared_trunk {
             shared_trunk_nets(cfg, obs_dim, head, rng)?
         } else {
-            separate_nets(cfg, obs_dim, head, rng)?
+            separate_nets(cfg, obs_dim, head, squash, rng)?
         };
         let log_std = match kind {
             Distribution::Gaussian => Some(Var::from_tensor(&Tensor::from_vec(
@@ -376,6 +454,25 @@ impl ActorCritic {
                     *a = a.clamp(*lo, *hi);
                 }
             }
+        }
+    }
+
+    /// The policy network (for learners that keep their own copy of its parameters).
+    pub fn actor_net(&self) -> &Mlp {
+        &self.actor
+    }
+
+    /// The value network.
+    pub fn value_net(&self) -> &Mlp {
+        &self.critic
+    }
+
+    /// Overwrites the Gaussian log-std (SAC and TD3 set it: the exploration noise, or the
+    /// actor's typical spread).
+    pub fn set_log_std(&self, values: &[f32]) -> Result<()> {
+        match &self.log_std {
+            Some(ls) => ls.set(&Tensor::from_slice(values, values.len(), &Device::Cpu)?),
+            None => candle_core::bail!("this policy has no log-std"),
         }
     }
 

@@ -27,6 +27,9 @@ pub struct MlpSpec<'a> {
     pub activation: Activation,
     /// LayerNorm after each hidden linear layer.
     pub layer_norm: bool,
+    /// tanh after the output layer (the squashed actor of SAC and TD3, whose actions lie in
+    /// [−1, 1]).
+    pub squash: bool,
 }
 
 /// One named tensor inside the flat parameter vector.
@@ -74,6 +77,7 @@ impl Mlp {
             out,
             activation,
             layer_norm,
+            squash,
         } = *spec;
         let act = match activation {
             Activation::Tanh => NetStep::Tanh,
@@ -119,6 +123,10 @@ impl Mlp {
             index += 1;
             width = size;
             if is_last {
+                if squash {
+                    steps.push(NetStep::Tanh);
+                    modules.push((index, NetStep::Tanh));
+                }
                 break;
             }
             if layer_norm {
@@ -201,6 +209,24 @@ impl Mlp {
                 .flatten_all()?
                 .to_vec1()
         }
+    }
+
+    /// The flat parameters, copied out.
+    pub fn params(&self) -> Result<Vec<f32>> {
+        self.params.as_tensor().to_vec1()
+    }
+
+    /// Overwrites every parameter with `flat` (the layout's length).
+    pub fn set_params(&self, flat: &[f32]) -> Result<()> {
+        if flat.len() != self.layout.n_params {
+            candle_core::bail!(
+                "{} parameters for a network of {}",
+                flat.len(),
+                self.layout.n_params
+            );
+        }
+        self.params
+            .set(&Tensor::from_slice(flat, flat.len(), &Device::Cpu)?)
     }
 
     /// Tensor `slot` of `flat` (the parameters or their gradient), shaped, outside the graph.

@@ -36,7 +36,13 @@ pub fn build(config: &Config) -> Result<(ActorCritic, VecEnv, ChaCha8Rng)> {
         rng.random(),
         Some(Arc::new(lanes)),
     );
-    let mut policy = ActorCritic::new(&config.policy, env.obs_dim(), env.action_space(), &mut rng)?;
+    let mut policy = ActorCritic::for_algo(
+        &config.policy,
+        config.train.algo,
+        env.obs_dim(),
+        env.action_space(),
+        &mut rng,
+    )?;
     policy.fused = config.train.fused;
     Ok((policy, env, rng))
 }
