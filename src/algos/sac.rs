@@ -13,7 +13,7 @@
 //! the last batch.
 
 use super::fused_optim::{adam_update, AdamStep};
-use super::off_policy::losses::{self, squash};
+use super::off_policy::losses::{self, squash, ActorGrads, CriticGrads};
 use super::off_policy::nets::FlatNet;
 use super::off_policy::{plain, ActorStats, OffPolicy};
 use super::{Algorithm, Update};
@@ -133,23 +133,24 @@ impl Sac {
         b.draw(policy, rng);
         let eps = OffPolicy::normal(rng, b.batch.size * b.act_dim);
         let gamma = self.cfg.gamma;
+        let (halves, ranges) = b.halves();
+        let w = b.act_dim;
+        let (actor, fused) = (&self.actor, b.fused);
         let targets = [&b.critic_targets[0], &b.critic_targets[1]];
         let critics = [&b.critics[0], &b.critics[1]];
-        let g = if b.fused {
-            let y = losses::sac_targets(
-                &self.actor,
-                targets,
-                &b.batch,
-                &eps,
-                alpha,
-                gamma,
-                Some(lanes),
-            );
-            losses::critic_grads(critics, &b.batch, &y, Some(lanes))
-        } else {
-            let y = plain::sac_targets(&self.actor, targets, &b.batch, &eps, alpha, gamma)?;
-            plain::critic_grads(critics, &b.batch, &y)?
-        };
+        // The batch's two halves side by side, merged in a fixed order: the same numbers on
+        // one lane or two.
+        let [g1, g2] = losses::both(Some(lanes), |k| -> Result<CriticGrads> {
+            let (half, eps) = (&halves[k], OffPolicy::rows_of(&eps, w, &ranges[k]));
+            if fused {
+                let y = losses::sac_targets(actor, targets, half, &eps, alpha, gamma, None);
+                Ok(losses::critic_grads(critics, half, &y, None))
+            } else {
+                let y = plain::sac_targets(actor, targets, half, &eps, alpha, gamma)?;
+                plain::critic_grads(critics, half, &y)
+            }
+        });
+        let g = CriticGrads::merge([g1?, g2?], [ranges[0].len(), ranges[1].len()]);
         b.step_critics(g);
         if b.critic_updates
             .is_multiple_of(self.cfg.policy_delay as u64)
@@ -168,22 +169,19 @@ impl Sac {
         let alpha = self.alpha();
         let b = &mut self.base;
         let w = b.act_dim;
-        let obs = b.batch.obs.clone();
+        let (halves, ranges) = b.halves();
         let eps = OffPolicy::normal(rng, b.batch.size * w);
         let critics = [&b.critics[0], &b.critics[1]];
-        let a = if b.fused {
-            losses::sac_actor_grads(
-                &self.actor,
-                critics,
-                &b.value,
-                &obs,
-                &eps,
-                alpha,
-                Some(lanes),
-            )
-        } else {
-            plain::sac_actor_grads(&self.actor, critics, &b.value, &obs, &eps, alpha)?
-        };
+        let (actor, value, fused) = (&self.actor, &b.value, b.fused);
+        let [a1, a2] = losses::both(Some(lanes), |k| -> Result<ActorGrads> {
+            let (obs, eps) = (&halves[k].obs, OffPolicy::rows_of(&eps, w, &ranges[k]));
+            if fused {
+                Ok(losses::sac_actor_grads(actor, critics, value, obs, &eps, alpha, None))
+            } else {
+                plain::sac_actor_grads(actor, critics, value, obs, &eps, alpha)
+            }
+        });
+        let a = ActorGrads::merge([a1?, a2?], [ranges[0].len(), ranges[1].len()]);
         self.actor
             .adam_step(&a.actor, self.cfg.actor_lr, self.cfg.adam_eps);
         b.value
@@ -197,7 +195,12 @@ impl Sac {
         if self.cfg.autotune {
             // CleanRL draws the temperature's log-probabilities afresh, after the actor's step.
             let eps = OffPolicy::normal(rng, b.batch.size * w);
-            let logp = squash(&self.actor.forward(&obs), &eps, w).logp;
+            let actor = &self.actor;
+            let [l1, l2] = losses::both(Some(lanes), |k| {
+                let eps = OffPolicy::rows_of(&eps, w, &ranges[k]);
+                squash(&actor.forward(&halves[k].obs), &eps, w).logp
+            });
+            let logp = [l1, l2].concat();
             let g = if b.fused {
                 losses::alpha_grad(self.log_alpha[0], &logp, self.target_entropy)
             } else {

@@ -4,7 +4,7 @@
 //! of their targets' values at a smoothed target action, and the actor and every target network
 //! updated once per `policy_delay` critic updates.
 
-use super::off_policy::losses::{self, ActorGrads};
+use super::off_policy::losses::{self, ActorGrads, CriticGrads};
 use super::off_policy::nets::FlatNet;
 use super::off_policy::{plain, ActorStats, OffPolicy};
 use super::{Algorithm, Update};
@@ -77,22 +77,24 @@ impl Td3 {
             .map(|e| (e * c).clamp(-clip, clip))
             .collect();
         let gamma = self.cfg.gamma;
+        let (halves, ranges) = b.halves();
+        let w = b.act_dim;
+        let (actor_t, fused) = (&self.actor_target, b.fused);
         let targets = [&b.critic_targets[0], &b.critic_targets[1]];
         let critics = [&b.critics[0], &b.critics[1]];
-        let g = if b.fused {
-            let y = losses::td3_targets(
-                &self.actor_target,
-                targets,
-                &b.batch,
-                &noise,
-                gamma,
-                Some(lanes),
-            );
-            losses::critic_grads(critics, &b.batch, &y, Some(lanes))
-        } else {
-            let y = plain::td3_targets(&self.actor_target, targets, &b.batch, &noise, gamma)?;
-            plain::critic_grads(critics, &b.batch, &y)?
-        };
+        // The batch's two halves side by side, merged in a fixed order: the same numbers on
+        // one lane or two.
+        let [g1, g2] = losses::both(Some(lanes), |k| -> Result<CriticGrads> {
+            let (half, noise) = (&halves[k], OffPolicy::rows_of(&noise, w, &ranges[k]));
+            if fused {
+                let y = losses::td3_targets(actor_t, targets, half, &noise, gamma, None);
+                Ok(losses::critic_grads(critics, half, &y, None))
+            } else {
+                let y = plain::td3_targets(actor_t, targets, half, &noise, gamma)?;
+                plain::critic_grads(critics, half, &y)
+            }
+        });
+        let g = CriticGrads::merge([g1?, g2?], [ranges[0].len(), ranges[1].len()]);
         b.step_critics(g);
         if !b
             .critic_updates
@@ -101,12 +103,16 @@ impl Td3 {
             return Ok(());
         }
         if b.actor_trains() {
-            let obs = &b.batch.obs;
-            let a: ActorGrads = if b.fused {
-                losses::td3_actor_grads(&self.actor, &b.critics[0], &b.value, obs)
-            } else {
-                plain::td3_actor_grads(&self.actor, &b.critics[0], &b.value, obs)?
-            };
+            let (actor, critic, value) = (&self.actor, &b.critics[0], &b.value);
+            let [a1, a2] = losses::both(Some(lanes), |k| -> Result<ActorGrads> {
+                let obs = &halves[k].obs;
+                if fused {
+                    Ok(losses::td3_actor_grads(actor, critic, value, obs))
+                } else {
+                    plain::td3_actor_grads(actor, critic, value, obs)
+                }
+            });
+            let a = ActorGrads::merge([a1?, a2?], [ranges[0].len(), ranges[1].len()]);
             self.actor
                 .adam_step(&a.actor, self.cfg.actor_lr, self.cfg.adam_eps);
             b.value

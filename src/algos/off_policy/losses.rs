@@ -48,6 +48,52 @@ pub struct ActorGrads {
     pub log_std_mean: f32,
 }
 
+/// The gradient of a mean over rows from its two halves' (each a mean over its own rows):
+/// the size-weighted mean, in a fixed order, so the result does not depend on the lanes.
+fn weighted(a: &[f32], na: usize, b: &[f32], nb: usize) -> Vec<f32> {
+    let n = (na + nb) as f32;
+    let (ka, kb) = (na as f32 / n, nb as f32 / n);
+    a.iter().zip(b).map(|(x, y)| ka * x + kb * y).collect()
+}
+
+fn weighted1(a: f32, na: usize, b: f32, nb: usize) -> f32 {
+    weighted(&[a], na, &[b], nb)[0]
+}
+
+impl CriticGrads {
+    /// The whole batch's gradients from those of its two halves of `sizes` rows.
+    pub fn merge([a, b]: [CriticGrads; 2], [na, nb]: [usize; 2]) -> CriticGrads {
+        CriticGrads {
+            loss: weighted1(a.loss, na, b.loss, nb),
+            q_mean: weighted1(a.q_mean, na, b.q_mean, nb),
+            grads: [
+                weighted(&a.grads[0], na, &b.grads[0], nb),
+                weighted(&a.grads[1], na, &b.grads[1], nb),
+            ],
+        }
+    }
+}
+
+impl ActorGrads {
+    /// The whole batch's gradients from those of its two halves of `sizes` rows.
+    pub fn merge([a, b]: [ActorGrads; 2], [na, nb]: [usize; 2]) -> ActorGrads {
+        ActorGrads {
+            loss: weighted1(a.loss, na, b.loss, nb),
+            actor: weighted(&a.actor, na, &b.actor, nb),
+            value_loss: weighted1(a.value_loss, na, b.value_loss, nb),
+            value: weighted(&a.value, na, &b.value, nb),
+            logp_mean: weighted1(a.logp_mean, na, b.logp_mean, nb),
+            log_std_mean: weighted1(a.log_std_mean, na, b.log_std_mean, nb),
+        }
+    }
+}
+
+/// The two halves of `n` rows (the first takes the odd row).
+pub fn halves(n: usize) -> [std::ops::Range<usize>; 2] {
+    let h = n.div_ceil(2);
+    [0..h, h..n]
+}
+
 /// `f(0)` and `f(1)`, side by side on two lanes when there are.
 pub fn both<R: Send>(lanes: Option<&Lanes>, f: impl Fn(usize) -> R + Sync) -> [R; 2] {
     let mut v = match lanes {

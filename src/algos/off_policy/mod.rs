@@ -22,6 +22,7 @@ use crate::policy::ActorCritic;
 use crate::snapshot::Snapshot;
 use crate::worlds::VecEnv;
 use losses::CriticGrads;
+use std::ops::Range;
 use nets::FlatNet;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -195,6 +196,16 @@ impl OffPolicy {
         self.batch = b;
     }
 
+    /// The last batch in two halves (computed side by side, then merged: see
+    /// [`losses::CriticGrads::merge`]), with their row ranges.
+    pub fn halves(&self) -> ([Batch; 2], [Range<usize>; 2]) {
+        let r = losses::halves(self.batch.size);
+        (
+            [self.batch.rows(r[0].clone()), self.batch.rows(r[1].clone())],
+            r,
+        )
+    }
+
     /// One Adam step of both critics on `g`, with its statistics.
     pub fn step_critics(&mut self, g: CriticGrads) {
         let lr = self.keys.critic_lr;
@@ -232,6 +243,11 @@ impl OffPolicy {
         s.value_loss += a.value_loss as f64;
         s.entropy += a.entropy as f64;
         s.actor_count += 1;
+    }
+
+    /// Rows `r` of a row-major buffer of `width` values per row.
+    pub fn rows_of(v: &[f32], width: usize, r: &Range<usize>) -> Vec<f32> {
+        v[r.start * width..r.end * width].to_vec()
     }
 
     /// Standard-normal draws, `count` of them, from the run's generator.

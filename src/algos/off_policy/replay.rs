@@ -45,6 +45,23 @@ pub struct Batch {
     pub terminated: Vec<f32>,
 }
 
+impl Batch {
+    /// Rows `range` of the batch, as a batch of their own.
+    pub fn rows(&self, range: std::ops::Range<usize>) -> Batch {
+        let d = self.obs.len() / self.size.max(1);
+        let w = self.actions.len() / self.size.max(1);
+        let (a, b) = (range.start, range.end);
+        Batch {
+            size: b - a,
+            obs: self.obs[a * d..b * d].to_vec(),
+            actions: self.actions[a * w..b * w].to_vec(),
+            rewards: self.rewards[a..b].to_vec(),
+            next_obs: self.next_obs[a * d..b * d].to_vec(),
+            terminated: self.terminated[a..b].to_vec(),
+        }
+    }
+}
+
 impl ReplayBuffer {
     /// An empty buffer of `capacity` transitions of `obs_dim` observations and `act_dim`
     /// actions. The memory is reserved as it fills (a config's whole buffer was checked against
