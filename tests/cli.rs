@@ -308,6 +308,45 @@ fn a_negative_learning_rate_is_refused() {
 }
 
 #[test]
+fn bad_off_policy_settings_are_refused_with_their_key() {
+    let hover = "[env]\nname = \"hover3d\"\n[train]\nalgo = \"sac\"\n";
+    let cases: [(&str, String, &[&str]); 5] = [
+        (
+            "huge-buffer",
+            format!("{hover}[sac]\nbuffer_size = 4_000_000_000\n"),
+            &["sac.buffer_size", "4000000000 transitions", "available"],
+        ),
+        (
+            "big-batch",
+            format!("{hover}[sac]\nbuffer_size = 100\nbatch_size = 256\n"),
+            &["sac.batch_size", "at most sac.buffer_size (100)", "256"],
+        ),
+        (
+            "zero-ratio",
+            "[env]\nname = \"hover3d\"\n[train]\nalgo = \"td3\"\n[td3]\nupdates_per_step = 0\n"
+                .to_string(),
+            &["td3.updates_per_step", "> 0", "got 0"],
+        ),
+        (
+            "discrete",
+            "[env]\nname = \"targets2d\"\n[train]\nalgo = \"td3\"\n".to_string(),
+            &["train.algo", "td3", "continuous actions in [-1, 1]", "discrete choices"],
+        ),
+        (
+            "bits",
+            "[train]\nalgo = \"sac\"\n".to_string(),
+            &["train.algo", "sac", "landing2d", "on/off bits"],
+        ),
+    ];
+    for (name, text, needles) in cases {
+        let out = train_with_config(name, &text);
+        let mut all = vec![name];
+        all.extend_from_slice(needles);
+        assert_one_clear_line(&out, &all);
+    }
+}
+
+#[test]
 fn wrong_types_bad_toml_and_bad_overrides_are_refused() {
     let out = train_with_config("wrongtype", "[env]\nnum_envs = \"eight\"\n");
     assert_one_clear_line(&out, &["wrongtype.toml", "env.num_envs"]);

@@ -536,3 +536,62 @@ fn every_world_replays_its_episodes_in_progress_exactly() {
         }
     }
 }
+
+/// A short off-policy run of `algo` on hover3d: 12 logged updates of 1,024 env steps, a state
+/// after every one, a replay buffer that wraps (6,000 transitions), on one thread.
+fn off_policy_run(algo: &str, dir: &Path) -> Command {
+    let config = format!("configs/hover3d-{algo}.toml");
+    let mut cmd = bin();
+    cmd.args(["train", "--quiet", "--config", &config, "--run-dir"])
+        .arg(dir)
+        .args(["--total-steps", "12288"]);
+    for set in [
+        format!("{algo}.learning_starts=1024"),
+        format!("{algo}.actor_starts=2048"),
+        format!("{algo}.buffer_size=6000"),
+        format!("{algo}.updates_per_step=0.25"),
+        "train.checkpoint_every=1024".into(),
+        "train.eval_every=4096".into(),
+        "train.eval_episodes=4".into(),
+        "train.threads=1".into(),
+    ] {
+        cmd.args(["--set", &set]);
+    }
+    cmd
+}
+
+#[test]
+fn sac_and_td3_killed_twice_then_resumed_give_the_uninterrupted_weights() {
+    for algo in ["sac", "td3"] {
+        let reference = scratch(&format!("{algo}-reference"));
+        assert_ok(&off_policy_run(algo, &reference).output().unwrap());
+        let dir = scratch(&format!("{algo}-killed"));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x0ff);
+        let mut seen = 0;
+        for kill in 0..2 {
+            let mut child = if kill == 0 {
+                off_policy_run(algo, &dir)
+            } else {
+                resume_cmd(&dir)
+            }
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+            let past = seen + rng.random_range(2..5);
+            let jitter = Duration::from_micros(rng.random_range(0..20_000));
+            let (now, running) = kill_after(&mut child, &dir, past, jitter);
+            assert!(running, "{algo}: the run finished before kill {}", kill + 1);
+            seen = seen.max(now);
+        }
+        assert_ok(&resume_cmd(&dir).output().unwrap());
+        assert_same_weights(
+            &reference.join("final.safetensors"),
+            &dir.join("final.safetensors"),
+        );
+        assert_eq!(
+            metrics_without_timing(&reference),
+            metrics_without_timing(&dir),
+            "{algo}: metrics.csv holds the whole run"
+        );
+    }
+}
