@@ -330,7 +330,12 @@ fn bad_off_policy_settings_are_refused_with_their_key() {
         (
             "discrete",
             "[env]\nname = \"targets2d\"\n[train]\nalgo = \"td3\"\n".to_string(),
-            &["train.algo", "td3", "continuous actions in [-1, 1]", "discrete choices"],
+            &[
+                "train.algo",
+                "td3",
+                "continuous actions in [-1, 1]",
+                "discrete choices",
+            ],
         ),
         (
             "bits",

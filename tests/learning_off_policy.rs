@@ -18,7 +18,10 @@ fn short_run(algo: &str) -> (f32, f32) {
         format!("{algo}.actor_starts=10000"),
     ];
     let config = load_config(Some(&path), &sets).unwrap();
-    let dir = std::env::temp_dir().join(format!("flightschool-learning-{algo}-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!(
+        "flightschool-learning-{algo}-{}",
+        std::process::id()
+    ));
     let _ = std::fs::remove_dir_all(&dir);
     let report = train(
         &config,
@@ -28,7 +31,12 @@ fn short_run(algo: &str) -> (f32, f32) {
         },
     )
     .unwrap();
-    let first = report.rows.iter().find(|r| r.episodes > 0).unwrap().mean_return;
+    let first = report
+        .rows
+        .iter()
+        .find(|r| r.episodes > 0)
+        .unwrap()
+        .mean_return;
     let last = report.rows.last().unwrap().mean_return;
     let _ = std::fs::remove_dir_all(&dir);
     (first, last)

@@ -151,21 +151,27 @@ impl Sac {
             }
         });
         let g = CriticGrads::merge([g1?, g2?], [ranges[0].len(), ranges[1].len()]);
-        b.step_critics(g);
+        b.step_critics(g, lanes);
         if b.critic_updates
             .is_multiple_of(self.cfg.policy_delay as u64)
             && b.actor_trains()
         {
-            for _ in 0..self.cfg.policy_delay {
-                self.actor_step(rng, lanes)?;
+            let rounds = if self.cfg.compensate_delay {
+                self.cfg.policy_delay
+            } else {
+                1
+            };
+            for k in 0..rounds {
+                self.actor_step(k == 0, rng, lanes)?;
             }
         }
         self.base.polyak_critics();
         Ok(())
     }
 
-    /// One actor update (with the value head's) and one temperature update on the last batch.
-    fn actor_step(&mut self, rng: &mut ChaCha8Rng, lanes: &Lanes) -> Result<()> {
+    /// One actor update (with the value head's when `fit_value`: once per round) and one
+    /// temperature update on the last batch.
+    fn actor_step(&mut self, fit_value: bool, rng: &mut ChaCha8Rng, lanes: &Lanes) -> Result<()> {
         let alpha = self.alpha();
         let b = &mut self.base;
         let w = b.act_dim;
@@ -176,31 +182,29 @@ impl Sac {
         let [a1, a2] = losses::both(Some(lanes), |k| -> Result<ActorGrads> {
             let (obs, eps) = (&halves[k].obs, OffPolicy::rows_of(&eps, w, &ranges[k]));
             if fused {
-                Ok(losses::sac_actor_grads(actor, critics, value, obs, &eps, alpha, None))
+                Ok(losses::sac_actor_grads(
+                    actor, critics, value, obs, &eps, alpha, fit_value, None,
+                ))
             } else {
-                plain::sac_actor_grads(actor, critics, value, obs, &eps, alpha)
+                plain::sac_actor_grads(actor, critics, value, obs, &eps, alpha, fit_value)
             }
         });
         let a = ActorGrads::merge([a1?, a2?], [ranges[0].len(), ranges[1].len()]);
         self.actor
             .adam_step(&a.actor, self.cfg.actor_lr, self.cfg.adam_eps);
-        b.value
-            .adam_step(&a.value, self.cfg.actor_lr, self.cfg.adam_eps);
+        if fit_value {
+            b.value
+                .adam_step(&a.value, self.cfg.actor_lr, self.cfg.adam_eps);
+        }
         self.log_std_mean = a.log_std_mean;
         b.record_actor(ActorStats {
             loss: a.loss,
-            value_loss: a.value_loss,
             entropy: -a.logp_mean,
         });
         if self.cfg.autotune {
-            // CleanRL draws the temperature's log-probabilities afresh, after the actor's step.
-            let eps = OffPolicy::normal(rng, b.batch.size * w);
-            let actor = &self.actor;
-            let [l1, l2] = losses::both(Some(lanes), |k| {
-                let eps = OffPolicy::rows_of(&eps, w, &ranges[k]);
-                squash(&actor.forward(&halves[k].obs), &eps, w).logp
-            });
-            let logp = [l1, l2].concat();
+            // On the actor step's own log-probabilities (taken before its step), as
+            // Stable-Baselines3 does; the loss's gradient needs only their mean.
+            let logp = [a.logp_mean];
             let g = if b.fused {
                 losses::alpha_grad(self.log_alpha[0], &logp, self.target_entropy)
             } else {

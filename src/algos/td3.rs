@@ -95,7 +95,7 @@ impl Td3 {
             }
         });
         let g = CriticGrads::merge([g1?, g2?], [ranges[0].len(), ranges[1].len()]);
-        b.step_critics(g);
+        b.step_critics(g, lanes);
         if !b
             .critic_updates
             .is_multiple_of(self.cfg.policy_delay as u64)
@@ -119,7 +119,6 @@ impl Td3 {
                 .adam_step(&a.value, self.cfg.actor_lr, self.cfg.adam_eps);
             b.record_actor(ActorStats {
                 loss: a.loss,
-                value_loss: a.value_loss,
                 entropy: 0.0,
             });
             self.actor_target.polyak_towards(&self.actor, self.cfg.tau);

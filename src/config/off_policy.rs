@@ -220,6 +220,9 @@ pub struct SacConfig {
     /// The entropy target per action, as a multiple of the action width: −1 gives CleanRL's
     /// −dim(A).
     pub target_entropy_scale: f32,
+    /// Make `policy_delay` actor updates per round (CleanRL's compensation, so the actor updates
+    /// as often as the critics); false makes one, as TD3 delays its actor.
+    pub compensate_delay: bool,
 }
 
 impl Default for SacConfig {
@@ -240,6 +243,7 @@ impl Default for SacConfig {
             alpha: 0.2,
             autotune: true,
             target_entropy_scale: -1.0,
+            compensate_delay: true,
         }
     }
 }

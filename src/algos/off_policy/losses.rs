@@ -10,6 +10,7 @@
 use super::nets::{columns, concat_rows, FlatNet, Pass};
 use super::replay::Batch;
 use crate::parallel::Lanes;
+use crate::policy::fused::math::tanh;
 
 /// Lower bound of SAC's log-std (CleanRL's `LOG_STD_MIN`).
 pub const SAC_LOG_STD_MIN: f32 = -5.0;
@@ -211,8 +212,8 @@ pub fn td3_actor_grads(
     let pq = critic.forward_kept(concat_rows(obs, d, &pa.y, w));
     let n = pq.y.len() as f32;
     let loss = -pq.y.iter().sum::<f32>() / n;
-    let (_, dx) = critic.backward(&pq, &vec![-1.0 / n; pq.y.len()], true);
-    let da = columns(&dx.expect("asked for ∂L/∂x"), d + w, d, w);
+    let dx = critic.backward_input(&pq, &vec![-1.0 / n; pq.y.len()]);
+    let da = columns(&dx, d + w, d, w);
     let (g_actor, _) = actor.backward(&pa, &da, false);
     let (value_loss, g_value) = value_fit(value, obs, &pq.y);
     ActorGrads {
@@ -258,10 +259,10 @@ pub fn squash(out: &[f32], eps: &[f32], width: usize) -> Squashed {
         let mut logp = 0.0f32;
         for j in 0..width {
             let e = eps[r * width + j];
-            let t = row[width + j].tanh();
+            let t = tanh(row[width + j]);
             let log_std = SAC_LOG_STD_MIN + half_range * (t + 1.0);
             let std = log_std.exp();
-            let a = (row[j] + std * e).tanh();
+            let a = tanh(row[j] + std * e);
             logp += -0.5 * e * e - log_std - HALF_LOG_TWO_PI - (1.0 - a * a + SQUASH_EPS).ln();
             s.actions.push(a);
             s.std.push(std);
@@ -300,7 +301,7 @@ pub fn sac_targets(
 /// SAC's actor loss mean(α·log π(a|s) − min(Q₁, Q₂)(s, a)), a = the reparameterised sample with
 /// noise `eps`, and its gradient into the actor (through both critics' inputs, the tanh, the
 /// correction and the log-std's squashing); the value head is fitted to the soft value
-/// min Q − α·log π beside it.
+/// min Q − α·log π beside it when `fit_value` (else its loss and gradient are zero).
 pub fn sac_actor_grads(
     actor: &FlatNet,
     critics: [&FlatNet; 2],
@@ -308,6 +309,7 @@ pub fn sac_actor_grads(
     obs: &[f32],
     eps: &[f32],
     alpha: f32,
+    fit_value: bool,
     lanes: Option<&Lanes>,
 ) -> ActorGrads {
     let d = actor.layout.in_dim;
@@ -338,8 +340,8 @@ pub fn sac_actor_grads(
         soft.push(q - alpha * s.logp[r]);
     }
     loss /= n;
-    let dxs = both(lanes, |i| critics[i].backward(&passes[i], &g[i], true).1);
-    let [dx1, dx2] = dxs.map(|dx| columns(&dx.expect("asked for ∂L/∂x"), d + w, d, w));
+    let dxs = both(lanes, |i| critics[i].backward_input(&passes[i], &g[i]));
+    let [dx1, dx2] = dxs.map(|dx| columns(&dx, d + w, d, w));
     let half_range = 0.5 * (SAC_LOG_STD_MAX - SAC_LOG_STD_MIN);
     let mut g_out = vec![0.0f32; rows * 2 * w];
     for r in 0..rows {
@@ -356,7 +358,11 @@ pub fn sac_actor_grads(
         }
     }
     let (g_actor, _) = actor.backward(&pa, &g_out, false);
-    let (value_loss, g_value) = value_fit(value, obs, &soft);
+    let (value_loss, g_value) = if fit_value {
+        value_fit(value, obs, &soft)
+    } else {
+        (0.0, vec![0.0; value.params.len()])
+    };
     ActorGrads {
         loss,
         actor: g_actor,

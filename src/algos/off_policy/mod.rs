@@ -17,16 +17,17 @@ pub mod replay;
 
 use crate::config::{OffPolicyKeys, PolicySection};
 use crate::metrics::UpdateStats;
+use crate::parallel::Lanes;
 use crate::policy::actor_critic::q_network;
 use crate::policy::ActorCritic;
 use crate::snapshot::Snapshot;
 use crate::worlds::VecEnv;
 use losses::CriticGrads;
-use std::ops::Range;
 use nets::FlatNet;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution as _, StandardNormal};
+use std::ops::Range;
 
 use replay::{Batch, ReplayBuffer};
 
@@ -69,7 +70,6 @@ struct Sums {
     grad_norm: f64,
     critic_count: u32,
     actor_loss: f64,
-    value_loss: f64,
     entropy: f64,
     actor_count: u32,
 }
@@ -79,8 +79,6 @@ struct Sums {
 pub struct ActorStats {
     /// The actor's loss.
     pub loss: f32,
-    /// The value head's loss.
-    pub value_loss: f32,
     /// The policy's entropy estimate (SAC: −mean log π; TD3: 0).
     pub entropy: f32,
 }
@@ -207,7 +205,7 @@ impl OffPolicy {
     }
 
     /// One Adam step of both critics on `g`, with its statistics.
-    pub fn step_critics(&mut self, g: CriticGrads) {
+    pub fn step_critics(&mut self, g: CriticGrads, lanes: &Lanes) {
         let lr = self.keys.critic_lr;
         let norm: f64 = g
             .grads
@@ -216,9 +214,10 @@ impl OffPolicy {
             .map(|&x| (x as f64) * (x as f64))
             .sum::<f64>()
             .sqrt();
-        for (net, grad) in self.critics.iter_mut().zip(&g.grads) {
-            net.adam_step(grad, lr, self.keys.adam_eps);
-        }
+        let eps = self.keys.adam_eps;
+        let mut pairs: Vec<(&mut FlatNet, &Vec<f32>)> =
+            self.critics.iter_mut().zip(&g.grads).collect();
+        lanes.for_each_mut(&mut pairs, |(net, grad)| net.adam_step(grad, lr, eps));
         self.critic_updates += 1;
         let s = &mut self.sums;
         s.critic_loss += g.loss as f64;
@@ -240,7 +239,6 @@ impl OffPolicy {
         self.actor_updates += 1;
         let s = &mut self.sums;
         s.actor_loss += a.loss as f64;
-        s.value_loss += a.value_loss as f64;
         s.entropy += a.entropy as f64;
         s.actor_count += 1;
     }

@@ -77,6 +77,12 @@ impl FlatNet {
             .backward(&self.params, &p.x, &p.cache, grad_out, want_dx)
     }
 
+    /// ∂L/∂x alone for ∂L/∂y = `grad_out` of pass `p` (no parameter gradient).
+    pub fn backward_input(&self, p: &Pass, grad_out: &[f32]) -> Vec<f32> {
+        self.layout
+            .backward_input(&self.params, &p.x, &p.cache, grad_out)
+    }
+
     /// One Adam step (β 0.9, 0.999, no weight decay) on gradient `g`.
     pub fn adam_step(&mut self, g: &[f32], lr: f64, eps: f64) {
         let step = AdamStep {

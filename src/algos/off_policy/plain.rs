@@ -176,6 +176,7 @@ pub fn sac_actor_grads(
     obs: &[f32],
     eps: &[f32],
     alpha: f32,
+    fit_value: bool,
 ) -> Result<ActorGrads> {
     let (d, w) = (actor.layout.in_dim, actor.layout.out_dim / 2);
     let n = obs.len() / d;
@@ -190,7 +191,11 @@ pub fn sac_actor_grads(
     let loss = (&logp * alpha as f64)?.sub(&q)?.mean_all()?;
     let grads = loss.backward()?;
     let soft = q.sub(&(&logp * alpha as f64)?)?;
-    let (value_loss, g_value) = value_fit(value, &s, &soft)?;
+    let (value_loss, g_value) = if fit_value {
+        value_fit(value, &s, &soft)?
+    } else {
+        (0.0, vec![0.0; value.params.len()])
+    };
     Ok(ActorGrads {
         loss: loss.to_scalar()?,
         actor: grad_of(&grads, &pa)?,

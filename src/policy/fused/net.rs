@@ -200,8 +200,35 @@ impl NetLayout {
         grad_out: &[f32],
         want_dx: bool,
     ) -> (Vec<f32>, Option<Vec<f32>>) {
+        self.backward_parts(params, x, cache, grad_out, true, want_dx)
+    }
+
+    /// ∂L/∂x alone (no parameter gradient is computed): what a critic passes back to the actor
+    /// that feeds it.
+    pub fn backward_input(
+        &self,
+        params: &[f32],
+        x: &[f32],
+        cache: &NetCache,
+        grad_out: &[f32],
+    ) -> Vec<f32> {
+        self.backward_parts(params, x, cache, grad_out, false, true)
+            .1
+            .expect("asked for ∂L/∂x")
+    }
+
+    /// [`Self::backward`], skipping ∂L/∂θ (returned as zeros) unless `want_dparams`.
+    fn backward_parts(
+        &self,
+        params: &[f32],
+        x: &[f32],
+        cache: &NetCache,
+        grad_out: &[f32],
+        want_dparams: bool,
+        want_dx: bool,
+    ) -> (Vec<f32>, Option<Vec<f32>>) {
         let batch = cache.batch;
-        let mut dparams = vec![0.0f32; self.n_params];
+        let mut dparams = vec![0.0f32; if want_dparams { self.n_params } else { 0 }];
         let mut g = grad_out.to_vec();
         let mut block = cache.blocks.len();
         let mut norm = cache.norms.len();
@@ -223,16 +250,18 @@ impl NetLayout {
                     norm -= 1;
                     let (xhat, rstds) = &cache.norms[norm];
                     let scale = &params[w..w + size];
-                    let dw = &mut dparams[w..w + size];
-                    for (gr, xr) in g.chunks(size).zip(xhat.chunks(size)) {
-                        for j in 0..size {
-                            dw[j] += gr[j] * xr[j];
+                    if want_dparams {
+                        let dw = &mut dparams[w..w + size];
+                        for (gr, xr) in g.chunks(size).zip(xhat.chunks(size)) {
+                            for j in 0..size {
+                                dw[j] += gr[j] * xr[j];
+                            }
                         }
-                    }
-                    let db = &mut dparams[b..b + size];
-                    for gr in g.chunks(size) {
-                        for j in 0..size {
-                            db[j] += gr[j];
+                        let db = &mut dparams[b..b + size];
+                        for gr in g.chunks(size) {
+                            for j in 0..size {
+                                db[j] += gr[j];
+                            }
                         }
                     }
                     for ((gr, xr), &rstd) in g.chunks_mut(size).zip(xhat.chunks(size)).zip(rstds) {
@@ -258,20 +287,22 @@ impl NetLayout {
                     } else {
                         &cache.blocks[block - 1]
                     };
-                    // dW[out × inp] = gᵀ · x
-                    matmul(
-                        out,
-                        inp,
-                        batch,
-                        &mut dparams[w..w + out * inp],
-                        false,
-                        Mat::transposed(&g, out),
-                        Mat::rows(input, inp),
-                    );
-                    let db = &mut dparams[b..b + out];
-                    for row in g.chunks(out) {
-                        for (d, v) in db.iter_mut().zip(row) {
-                            *d += v;
+                    if want_dparams {
+                        // dW[out × inp] = gᵀ · x
+                        matmul(
+                            out,
+                            inp,
+                            batch,
+                            &mut dparams[w..w + out * inp],
+                            false,
+                            Mat::transposed(&g, out),
+                            Mat::rows(input, inp),
+                        );
+                        let db = &mut dparams[b..b + out];
+                        for row in g.chunks(out) {
+                            for (d, v) in db.iter_mut().zip(row) {
+                                *d += v;
+                            }
                         }
                     }
                     if block == 0 && !want_dx {
