@@ -32,6 +32,8 @@ const CASES: &[(&str, &str, &[&str])] = &[
     ("gaussian-landing2d", "landing2d-ppo-continuous.toml", &[]),
     ("gaussian-hover3d", "hover3d-ppo.toml", &[]),
     ("categorical", "targets2d-ppo.toml", &[]),
+    ("squashed-sac-hover3d", "hover3d-sac.toml", &[]),
+    ("squashed-td3-hover3d", "hover3d-td3.toml", &[]),
     (
         "categorical-shared-trunk",
         "targets2d-ppo.toml",
@@ -50,8 +52,9 @@ fn make_policy(config_file: &str, extra: &[&str], dir: &Path) -> (ActorCritic, P
     let config = Config::load(Some(&path), &overrides).unwrap();
     let world = make_world(&config);
     let mut rng = ChaCha8Rng::seed_from_u64(3);
-    let mut policy = ActorCritic::new(
+    let mut policy = ActorCritic::for_algo(
         &config.policy,
+        config.train.algo,
         world.obs_dim(),
         &world.action_space(),
         &mut rng,

@@ -237,6 +237,12 @@ def main():
          ["--config", ROOT / "configs" / "targets2d-ppo.toml", *quick,
           "--set", "policy.shared_trunk=true"]),
         ("hover3d-ppo-gaussian", ["--config", ROOT / "configs" / "hover3d-ppo.toml", *quick]),
+        ("hover3d-sac-squashed",
+         ["--config", ROOT / "configs" / "hover3d-sac.toml", *quick,
+          "--set", "sac.learning_starts=1024"]),
+        ("hover3d-td3-squashed",
+         ["--config", ROOT / "configs" / "hover3d-td3.toml", *quick,
+          "--set", "td3.learning_starts=1024"]),
     ]
     passed = failed = 0
     tmp = tempfile.mkdtemp(prefix="flightschool-export-")

@@ -2,7 +2,7 @@
 """Interop check: rebuild flightschool policies from checkpoint metadata alone, with nothing but
 `safetensors` and `numpy`, and reproduce what flightschool itself computes.
 
-For three small trained checkpoints (REINFORCE's LayerNorm/ReLU Bernoulli policy, PPO's tanh
+For four small trained checkpoints (REINFORCE's LayerNorm/ReLU Bernoulli policy, PPO's tanh
 Bernoulli policy with observation normalisation, PPO's Gaussian policy) it feeds the same random
 observations to `flightschool act` and to a NumPy forward pass built only from the header's
 `architecture` JSON, and requires the action probabilities (or means and stds) and values to
@@ -148,6 +148,9 @@ def main():
         ("ppo-gaussian",
          ["--config", str(ROOT / "configs" / "landing2d-ppo-continuous.toml"),
           "--total-steps", "4096", "--set", "train.eval_episodes=4"]),
+        ("sac-squashed",
+         ["--config", str(ROOT / "configs" / "hover3d-sac.toml"), "--total-steps", "4096",
+          "--set", "train.eval_episodes=4", "--set", "sac.learning_starts=1024"]),
     ]
     passed = failed = 0
     with tempfile.TemporaryDirectory() as tmp:

@@ -261,8 +261,7 @@ fn fused_targets_losses_and_gradients_match_the_plain_composition() {
             check_loss("critics", gf.loss, gp.loss as f64);
             check("critic 1", &gf.grads[0], &f64s(&gp.grads[0]));
             check("critic 2", &gf.grads[1], &f64s(&gp.grads[1]));
-            let af =
-                losses::sac_actor_grads(&n.sac_actor, q, &n.value, &b.obs, &eps, 0.3, true, lanes);
+            let af = losses::sac_actor_grads(&n.sac_actor, q, &n.value, &b.obs, &eps, 0.3, true);
             let ap =
                 plain::sac_actor_grads(&n.sac_actor, q, &n.value, &b.obs, &eps, 0.3, true).unwrap();
             check_loss("sac actor", af.loss, ap.loss as f64);
@@ -338,7 +337,6 @@ fn fused_gradients_match_finite_differences() {
             &eps,
             alpha,
             true,
-            None,
         );
         let sac_loss = |p: &[f64]| ref_sac_actor_loss(&n, p, &obs, &eps, alpha as f64);
         check_loss("sac actor", s.loss, sac_loss(&f64s(&n.sac_actor.params)));

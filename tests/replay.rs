@@ -86,14 +86,15 @@ fn a_trained_policy_replays_the_episodes_eval_ran_and_training_logs_reward_terms
     let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     assert_eq!(header[0], "env_steps");
-    assert_eq!(header[16], "eval_success_rate");
+    let cols = flightschool::metrics::COLUMNS.len();
+    assert_eq!(header[cols - 1], "eval_success_rate");
     assert_eq!(
-        &header[17..],
+        &header[cols..],
         &["term_progress", "term_landed", "term_failure"]
     );
     let last: Vec<&str> = csv.lines().last().unwrap().split(',').collect();
     assert_eq!(last.len(), header.len());
-    let failure: f64 = last[19].parse().unwrap();
+    let failure: f64 = last[cols + 2].parse().unwrap();
     assert!(failure < 0.0, "an untrained lander crashes: {failure}");
     let rows = flightschool::metrics::read_metrics(&dir.join("metrics.csv")).unwrap();
     assert_eq!(rows.len(), csv.lines().count() - 1);

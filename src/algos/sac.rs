@@ -183,7 +183,7 @@ impl Sac {
             let (obs, eps) = (&halves[k].obs, OffPolicy::rows_of(&eps, w, &ranges[k]));
             if fused {
                 Ok(losses::sac_actor_grads(
-                    actor, critics, value, obs, &eps, alpha, fit_value, None,
+                    actor, critics, value, obs, &eps, alpha, fit_value,
                 ))
             } else {
                 plain::sac_actor_grads(actor, critics, value, obs, &eps, alpha, fit_value)

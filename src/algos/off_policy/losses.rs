@@ -310,14 +310,13 @@ pub fn sac_actor_grads(
     eps: &[f32],
     alpha: f32,
     fit_value: bool,
-    lanes: Option<&Lanes>,
 ) -> ActorGrads {
     let d = actor.layout.in_dim;
     let w = actor.layout.out_dim / 2;
     let pa = actor.forward_kept(obs.to_vec());
     let s = squash(&pa.y, eps, w);
     let x = concat_rows(obs, d, &s.actions, w);
-    let passes: [Pass; 2] = both(lanes, |i| critics[i].forward_kept(x.clone()));
+    let passes: [Pass; 2] = [0, 1].map(|i| critics[i].forward_kept(x.clone()));
     let rows = s.logp.len();
     let n = rows as f32;
     // ∂(−min)/∂Q_i: the smaller critic takes the gradient (a tie splits it, as candle's
@@ -325,8 +324,7 @@ pub fn sac_actor_grads(
     let mut g = [vec![0.0f32; rows], vec![0.0f32; rows]];
     let mut soft = Vec::with_capacity(rows);
     let mut loss = 0.0f32;
-    for r in 0..rows {
-        let (q1, q2) = (passes[0].y[r], passes[1].y[r]);
+    for (r, (&q1, &q2)) in passes[0].y.iter().zip(&passes[1].y).enumerate() {
         let q = q1.min(q2);
         if q1 < q2 {
             g[0][r] = -1.0 / n;
@@ -340,7 +338,7 @@ pub fn sac_actor_grads(
         soft.push(q - alpha * s.logp[r]);
     }
     loss /= n;
-    let dxs = both(lanes, |i| critics[i].backward_input(&passes[i], &g[i]));
+    let dxs = [0, 1].map(|i| critics[i].backward_input(&passes[i], &g[i]));
     let [dx1, dx2] = dxs.map(|dx| columns(&dx, d + w, d, w));
     let half_range = 0.5 * (SAC_LOG_STD_MAX - SAC_LOG_STD_MIN);
     let mut g_out = vec![0.0f32; rows * 2 * w];
