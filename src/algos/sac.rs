@@ -15,7 +15,7 @@
 use super::fused_optim::{adam_update, AdamStep};
 use super::off_policy::losses::{self, squash, ActorGrads, CriticGrads};
 use super::off_policy::nets::FlatNet;
-use super::off_policy::{plain, ActorStats, OffPolicy};
+use super::off_policy::{collect_and_learn, plain, ActorStats, OffPolicy, OffPolicyLearner};
 use super::{Algorithm, Update};
 use crate::config::{Config, SacConfig};
 use crate::parallel::Lanes;
@@ -118,7 +118,7 @@ impl Sac {
     }
 
     /// The behaviour: a = tanh(μ + σ·ε) on normalised observations `obs`.
-    fn act(&self, obs: &[f32], rng: &mut ChaCha8Rng) -> Vec<f32> {
+    fn behave(&self, obs: &[f32], rng: &mut ChaCha8Rng) -> Vec<f32> {
         let out = self.actor.forward(obs);
         let rows = obs.len() / self.base.obs_dim;
         let eps = OffPolicy::normal(rng, rows * self.base.act_dim);
@@ -127,7 +127,12 @@ impl Sac {
 
     /// One critic update on a fresh batch and the targets' averaging; every `policy_delay`-th,
     /// `policy_delay` actor and temperature updates.
-    fn learn(&mut self, policy: &ActorCritic, rng: &mut ChaCha8Rng, lanes: &Lanes) -> Result<()> {
+    fn learn_step(
+        &mut self,
+        policy: &ActorCritic,
+        rng: &mut ChaCha8Rng,
+        lanes: &Lanes,
+    ) -> Result<()> {
         let alpha = self.alpha();
         let b = &mut self.base;
         b.draw(policy, rng);
@@ -234,6 +239,18 @@ impl Sac {
     }
 }
 
+impl OffPolicyLearner for Sac {
+    fn base(&mut self) -> &mut OffPolicy {
+        &mut self.base
+    }
+    fn act(&self, obs: &[f32], rng: &mut ChaCha8Rng) -> Vec<f32> {
+        self.behave(obs, rng)
+    }
+    fn learn(&mut self, policy: &ActorCritic, rng: &mut ChaCha8Rng, lanes: &Lanes) -> Result<()> {
+        self.learn_step(policy, rng, lanes)
+    }
+}
+
 impl Algorithm for Sac {
     fn update(
         &mut self,
@@ -242,20 +259,8 @@ impl Algorithm for Sac {
         rng: &mut ChaCha8Rng,
         _progress: f64,
     ) -> Result<Update> {
-        let lanes = env.lanes().clone();
         let n = env.num_envs();
-        for _ in 0..self.cfg.n_steps {
-            let obs = self.base.observe(env, policy).to_vec();
-            let actions = if self.base.warming_up() {
-                OffPolicy::random_actions(rng, n * self.base.act_dim)
-            } else {
-                self.act(&obs, rng)
-            };
-            self.base.step_worlds(env, &actions);
-            while self.base.owes_update() {
-                self.learn(policy, rng, &lanes)?;
-            }
-        }
+        collect_and_learn(self, env, policy, rng, self.cfg.n_steps)?;
         self.sync(policy)?;
         Ok(Update {
             env_steps: (n * self.cfg.n_steps) as u64,

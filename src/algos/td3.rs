@@ -6,9 +6,10 @@
 
 use super::off_policy::losses::{self, ActorGrads, CriticGrads};
 use super::off_policy::nets::FlatNet;
-use super::off_policy::{plain, ActorStats, OffPolicy};
+use super::off_policy::{collect_and_learn, plain, ActorStats, OffPolicy, OffPolicyLearner};
 use super::{Algorithm, Update};
 use crate::config::{Config, Td3Config};
+use crate::parallel::Lanes;
 use crate::policy::ActorCritic;
 use crate::snapshot::Snapshot;
 use crate::worlds::VecEnv;
@@ -52,7 +53,7 @@ impl Td3 {
     }
 
     /// The behaviour: clip(π(s) + N(0, σ²), −1, 1) on normalised observations `obs`.
-    fn act(&self, obs: &[f32], rng: &mut ChaCha8Rng) -> Vec<f32> {
+    fn behave(&self, obs: &[f32], rng: &mut ChaCha8Rng) -> Vec<f32> {
         let mut a = self.actor.forward(obs);
         let noise = OffPolicy::normal(rng, a.len());
         for (a, n) in a.iter_mut().zip(noise) {
@@ -63,11 +64,11 @@ impl Td3 {
 
     /// One critic update on a fresh batch, then, every `policy_delay`-th, the actor's and the
     /// targets'.
-    fn learn(
+    fn learn_step(
         &mut self,
         policy: &ActorCritic,
         rng: &mut ChaCha8Rng,
-        lanes: &crate::parallel::Lanes,
+        lanes: &Lanes,
     ) -> Result<()> {
         let b = &mut self.base;
         b.draw(policy, rng);
@@ -128,6 +129,18 @@ impl Td3 {
     }
 }
 
+impl OffPolicyLearner for Td3 {
+    fn base(&mut self) -> &mut OffPolicy {
+        &mut self.base
+    }
+    fn act(&self, obs: &[f32], rng: &mut ChaCha8Rng) -> Vec<f32> {
+        self.behave(obs, rng)
+    }
+    fn learn(&mut self, policy: &ActorCritic, rng: &mut ChaCha8Rng, lanes: &Lanes) -> Result<()> {
+        self.learn_step(policy, rng, lanes)
+    }
+}
+
 impl Algorithm for Td3 {
     fn update(
         &mut self,
@@ -136,20 +149,8 @@ impl Algorithm for Td3 {
         rng: &mut ChaCha8Rng,
         _progress: f64,
     ) -> Result<Update> {
-        let lanes = env.lanes().clone();
         let n = env.num_envs();
-        for _ in 0..self.cfg.n_steps {
-            let obs = self.base.observe(env, policy).to_vec();
-            let actions = if self.base.warming_up() {
-                OffPolicy::random_actions(rng, n * self.base.act_dim)
-            } else {
-                self.act(&obs, rng)
-            };
-            self.base.step_worlds(env, &actions);
-            while self.base.owes_update() {
-                self.learn(policy, rng, &lanes)?;
-            }
-        }
+        collect_and_learn(self, env, policy, rng, self.cfg.n_steps)?;
         policy.actor_net().set_params(&self.actor.params)?;
         self.base.sync_value(policy)?;
         Ok(Update {

@@ -31,6 +31,48 @@ use std::ops::Range;
 
 use replay::{Batch, ReplayBuffer};
 
+/// What an off-policy learner adds to [`OffPolicy`]: its actor's behaviour and its update.
+pub trait OffPolicyLearner {
+    /// The shared state.
+    fn base(&mut self) -> &mut OffPolicy;
+    /// Actions for normalised observations `obs` (one row per world), exploring.
+    fn act(&self, obs: &[f32], rng: &mut ChaCha8Rng) -> Vec<f32>;
+    /// One critic update (and the actor's when it is due).
+    fn learn(
+        &mut self,
+        policy: &ActorCritic,
+        rng: &mut ChaCha8Rng,
+        lanes: &Lanes,
+    ) -> candle_core::Result<()>;
+}
+
+/// One logged update's collection: `n_steps` steps of every world (random actions while warming
+/// up, the learner's after), each followed by the critic updates it owes.
+pub fn collect_and_learn<L: OffPolicyLearner>(
+    learner: &mut L,
+    env: &mut VecEnv,
+    policy: &mut ActorCritic,
+    rng: &mut ChaCha8Rng,
+    n_steps: usize,
+) -> candle_core::Result<()> {
+    let lanes = env.lanes().clone();
+    let n = env.num_envs();
+    for _ in 0..n_steps {
+        let base = learner.base();
+        let obs = base.observe(env, policy).to_vec();
+        let actions = if base.warming_up() {
+            OffPolicy::random_actions(rng, n * base.act_dim)
+        } else {
+            learner.act(&obs, rng)
+        };
+        learner.base().step_worlds(env, &actions);
+        while learner.base().owes_update() {
+            learner.learn(policy, rng, &lanes)?;
+        }
+    }
+    Ok(())
+}
+
 /// The state both off-policy learners share.
 pub struct OffPolicy {
     /// The shared hyperparameters.
