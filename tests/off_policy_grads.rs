@@ -2,7 +2,9 @@
 //! candle composition with candle's autograd, and against central finite differences of an f64
 //! reference written here from the papers' formulas.
 
-use flightschool::algos::off_policy::losses::{self, SAC_LOG_STD_MAX, SAC_LOG_STD_MIN, SQUASH_EPS};
+use flightschool::algos::off_policy::losses::{
+    self, CriticGrads, SAC_LOG_STD_MAX, SAC_LOG_STD_MIN, SQUASH_EPS,
+};
 use flightschool::algos::off_policy::nets::FlatNet;
 use flightschool::algos::off_policy::plain;
 use flightschool::algos::off_policy::replay::Batch;
@@ -249,27 +251,51 @@ fn fused_targets_losses_and_gradients_match_the_plain_composition() {
         let eps = normal(&mut rng, 64 * ACT);
         let qt = [&n.q[1], &n.q[0]];
         let q = [&n.q[0], &n.q[1]];
-        for lanes in [None, Some(&lanes)] {
-            let yf = losses::td3_targets(&n.td3_actor, qt, &b, &noise, 0.99, lanes);
-            let yp = plain::td3_targets(&n.td3_actor, qt, &b, &noise, 0.99).unwrap();
-            check("td3 targets", &yf, &f64s(&yp));
-            let yf = losses::sac_targets(&n.sac_actor, qt, &b, &eps, 0.3, 0.99, lanes);
-            let yp = plain::sac_targets(&n.sac_actor, qt, &b, &eps, 0.3, 0.99).unwrap();
-            check("sac targets", &yf, &f64s(&yp));
-            let gf = losses::critic_grads(q, &b, &yp, lanes);
-            let gp = plain::critic_grads(q, &b, &yp).unwrap();
-            check_loss("critics", gf.loss, gp.loss as f64);
-            check("critic 1", &gf.grads[0], &f64s(&gp.grads[0]));
-            check("critic 2", &gf.grads[1], &f64s(&gp.grads[1]));
-            let af = losses::sac_actor_grads(&n.sac_actor, q, &n.value, &b.obs, &eps, 0.3, true);
-            let ap =
-                plain::sac_actor_grads(&n.sac_actor, q, &n.value, &b.obs, &eps, 0.3, true).unwrap();
-            check_loss("sac actor", af.loss, ap.loss as f64);
-            check("sac actor", &af.actor, &f64s(&ap.actor));
-            check_loss("sac value head", af.value_loss, ap.value_loss as f64);
-            check("sac value head", &af.value, &f64s(&ap.value));
-            check_loss("sac log π", af.logp_mean, ap.logp_mean as f64);
-        }
+        let yf = losses::td3_targets(&n.td3_actor, qt, &b, &noise, 0.99);
+        let yp = plain::td3_targets(&n.td3_actor, qt, &b, &noise, 0.99).unwrap();
+        check("td3 targets", &yf, &f64s(&yp));
+        let yf = losses::sac_targets(&n.sac_actor, qt, &b, &eps, 0.3, 0.99);
+        let yp = plain::sac_targets(&n.sac_actor, qt, &b, &eps, 0.3, 0.99).unwrap();
+        check("sac targets", &yf, &f64s(&yp));
+        let gf = losses::critic_grads(q, &b, &yp);
+        let gp = plain::critic_grads(q, &b, &yp).unwrap();
+        check_loss("critics", gf.loss, gp.loss as f64);
+        check("critic 1", &gf.grads[0], &f64s(&gp.grads[0]));
+        check("critic 2", &gf.grads[1], &f64s(&gp.grads[1]));
+        let af = losses::sac_actor_grads(&n.sac_actor, q, &n.value, &b.obs, &eps, 0.3, true);
+        let ap =
+            plain::sac_actor_grads(&n.sac_actor, q, &n.value, &b.obs, &eps, 0.3, true).unwrap();
+        check_loss("sac actor", af.loss, ap.loss as f64);
+        check("sac actor", &af.actor, &f64s(&ap.actor));
+        check_loss("sac value head", af.value_loss, ap.value_loss as f64);
+        check("sac value head", &af.value, &f64s(&ap.value));
+        check_loss("sac log π", af.logp_mean, ap.logp_mean as f64);
+        // As the learners compute a batch: its two halves side by side, merged in a fixed
+        // order; the same bits on one lane or two, and the whole batch's gradient to rounding.
+        let ranges = losses::halves(b.size);
+        let halves = [b.rows(ranges[0].clone()), b.rows(ranges[1].clone())];
+        let sizes = [ranges[0].len(), ranges[1].len()];
+        let merged = |lanes: &Lanes| {
+            let parts = losses::both(lanes, |k| {
+                losses::critic_grads(q, &halves[k], &yp[ranges[k].clone()])
+            });
+            CriticGrads::merge(parts, sizes)
+        };
+        let (one, two) = (merged(&Lanes::single()), merged(&lanes));
+        assert_eq!(
+            one.grads, two.grads,
+            "the merge does not depend on the lanes"
+        );
+        check(
+            "critic 1, merged halves",
+            &two.grads[0],
+            &f64s(&gp.grads[0]),
+        );
+        check(
+            "critic 2, merged halves",
+            &two.grads[1],
+            &f64s(&gp.grads[1]),
+        );
         let af = losses::td3_actor_grads(&n.td3_actor, &n.q[0], &n.value, &b.obs);
         let ap = plain::td3_actor_grads(&n.td3_actor, &n.q[0], &n.value, &b.obs).unwrap();
         check_loss("td3 actor", af.loss, ap.loss as f64);
@@ -293,7 +319,7 @@ fn fused_gradients_match_finite_differences() {
         let obs = f64s(&b.obs);
         let (p1, p2) = (f64s(&n.q[0].params), f64s(&n.q[1].params));
 
-        let g = losses::critic_grads([&n.q[0], &n.q[1]], &b, &y, None);
+        let g = losses::critic_grads([&n.q[0], &n.q[1]], &b, &y);
         check_loss("critics", g.loss, ref_critic_loss(&n, [&p1, &p2], &b, &y));
         check(
             "critic 1",

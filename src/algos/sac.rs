@@ -15,6 +15,7 @@
 use super::fused_optim::{adam_update, AdamStep};
 use super::off_policy::losses::{self, squash, ActorGrads, CriticGrads};
 use super::off_policy::nets::FlatNet;
+use super::off_policy::replay::Batch;
 use super::off_policy::{collect_and_learn, plain, ActorStats, OffPolicy, OffPolicyLearner};
 use super::{Algorithm, Update};
 use crate::config::{Config, SacConfig};
@@ -27,6 +28,7 @@ use crate::worlds::VecEnv;
 use candle_core::Result;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use std::ops::Range;
 
 /// A seed for the actor's initial weights, derived from the run's seed.
 const ACTOR_SEED_SALT: u64 = 0x5ac_ac70;
@@ -117,74 +119,23 @@ impl Sac {
         self.base.sync_value(policy)
     }
 
-    /// The behaviour: a = tanh(μ + σ·ε) on normalised observations `obs`.
-    fn behave(&self, obs: &[f32], rng: &mut ChaCha8Rng) -> Vec<f32> {
-        let out = self.actor.forward(obs);
-        let rows = obs.len() / self.base.obs_dim;
-        let eps = OffPolicy::normal(rng, rows * self.base.act_dim);
-        squash(&out, &eps, self.base.act_dim).actions
-    }
-
-    /// One critic update on a fresh batch and the targets' averaging; every `policy_delay`-th,
-    /// `policy_delay` actor and temperature updates.
-    fn learn_step(
+    /// One actor update (with the value head's when `fit_value`: once per round) and one
+    /// temperature update on the last batch, drawn as `halves` (its rows `ranges`).
+    fn actor_step(
         &mut self,
-        policy: &ActorCritic,
+        halves: &[Batch; 2],
+        ranges: &[Range<usize>; 2],
+        fit_value: bool,
         rng: &mut ChaCha8Rng,
         lanes: &Lanes,
     ) -> Result<()> {
         let alpha = self.alpha();
         let b = &mut self.base;
-        b.draw(policy, rng);
-        let eps = OffPolicy::normal(rng, b.batch.size * b.act_dim);
-        let gamma = self.cfg.gamma;
-        let (halves, ranges) = b.halves();
         let w = b.act_dim;
-        let (actor, fused) = (&self.actor, b.fused);
-        let targets = [&b.critic_targets[0], &b.critic_targets[1]];
-        let critics = [&b.critics[0], &b.critics[1]];
-        // The batch's two halves side by side, merged in a fixed order: the same numbers on
-        // one lane or two.
-        let [g1, g2] = losses::both(Some(lanes), |k| -> Result<CriticGrads> {
-            let (half, eps) = (&halves[k], OffPolicy::rows_of(&eps, w, &ranges[k]));
-            if fused {
-                let y = losses::sac_targets(actor, targets, half, &eps, alpha, gamma, None);
-                Ok(losses::critic_grads(critics, half, &y, None))
-            } else {
-                let y = plain::sac_targets(actor, targets, half, &eps, alpha, gamma)?;
-                plain::critic_grads(critics, half, &y)
-            }
-        });
-        let g = CriticGrads::merge([g1?, g2?], [ranges[0].len(), ranges[1].len()]);
-        b.step_critics(g, lanes);
-        if b.critic_updates
-            .is_multiple_of(self.cfg.policy_delay as u64)
-            && b.actor_trains()
-        {
-            let rounds = if self.cfg.compensate_delay {
-                self.cfg.policy_delay
-            } else {
-                1
-            };
-            for k in 0..rounds {
-                self.actor_step(k == 0, rng, lanes)?;
-            }
-        }
-        self.base.polyak_critics();
-        Ok(())
-    }
-
-    /// One actor update (with the value head's when `fit_value`: once per round) and one
-    /// temperature update on the last batch.
-    fn actor_step(&mut self, fit_value: bool, rng: &mut ChaCha8Rng, lanes: &Lanes) -> Result<()> {
-        let alpha = self.alpha();
-        let b = &mut self.base;
-        let w = b.act_dim;
-        let (halves, ranges) = b.halves();
         let eps = OffPolicy::normal(rng, b.batch.size * w);
         let critics = [&b.critics[0], &b.critics[1]];
         let (actor, value, fused) = (&self.actor, &b.value, b.fused);
-        let [a1, a2] = losses::both(Some(lanes), |k| -> Result<ActorGrads> {
+        let [a1, a2] = losses::both(lanes, |k| -> Result<ActorGrads> {
             let (obs, eps) = (&halves[k].obs, OffPolicy::rows_of(&eps, w, &ranges[k]));
             if fused {
                 Ok(losses::sac_actor_grads(
@@ -243,11 +194,57 @@ impl OffPolicyLearner for Sac {
     fn base(&mut self) -> &mut OffPolicy {
         &mut self.base
     }
+
+    /// The behaviour: a = tanh(μ + σ·ε) on normalised observations `obs`.
     fn act(&self, obs: &[f32], rng: &mut ChaCha8Rng) -> Vec<f32> {
-        self.behave(obs, rng)
+        let out = self.actor.forward(obs);
+        let rows = obs.len() / self.base.obs_dim;
+        let eps = OffPolicy::normal(rng, rows * self.base.act_dim);
+        squash(&out, &eps, self.base.act_dim).actions
     }
+
+    /// One critic update on a fresh batch and the targets' averaging; every `policy_delay`-th,
+    /// `policy_delay` actor and temperature updates.
     fn learn(&mut self, policy: &ActorCritic, rng: &mut ChaCha8Rng, lanes: &Lanes) -> Result<()> {
-        self.learn_step(policy, rng, lanes)
+        let alpha = self.alpha();
+        let b = &mut self.base;
+        b.draw(policy, rng);
+        let eps = OffPolicy::normal(rng, b.batch.size * b.act_dim);
+        let gamma = self.cfg.gamma;
+        let (halves, ranges) = b.halves();
+        let w = b.act_dim;
+        let (actor, fused) = (&self.actor, b.fused);
+        let targets = [&b.critic_targets[0], &b.critic_targets[1]];
+        let critics = [&b.critics[0], &b.critics[1]];
+        // The batch's two halves side by side, merged in a fixed order: the same numbers on
+        // one lane or two.
+        let [g1, g2] = losses::both(lanes, |k| -> Result<CriticGrads> {
+            let (half, eps) = (&halves[k], OffPolicy::rows_of(&eps, w, &ranges[k]));
+            if fused {
+                let y = losses::sac_targets(actor, targets, half, &eps, alpha, gamma);
+                Ok(losses::critic_grads(critics, half, &y))
+            } else {
+                let y = plain::sac_targets(actor, targets, half, &eps, alpha, gamma)?;
+                plain::critic_grads(critics, half, &y)
+            }
+        });
+        let g = CriticGrads::merge([g1?, g2?], [ranges[0].len(), ranges[1].len()]);
+        b.step_critics(g, lanes);
+        if b.critic_updates
+            .is_multiple_of(self.cfg.policy_delay as u64)
+            && b.actor_trains()
+        {
+            let rounds = if self.cfg.compensate_delay {
+                self.cfg.policy_delay
+            } else {
+                1
+            };
+            for k in 0..rounds {
+                self.actor_step(&halves, &ranges, k == 0, rng, lanes)?;
+            }
+        }
+        self.base.polyak_critics();
+        Ok(())
     }
 }
 

@@ -51,9 +51,15 @@ impl Td3 {
             actor,
         })
     }
+}
+
+impl OffPolicyLearner for Td3 {
+    fn base(&mut self) -> &mut OffPolicy {
+        &mut self.base
+    }
 
     /// The behaviour: clip(π(s) + N(0, σ²), −1, 1) on normalised observations `obs`.
-    fn behave(&self, obs: &[f32], rng: &mut ChaCha8Rng) -> Vec<f32> {
+    fn act(&self, obs: &[f32], rng: &mut ChaCha8Rng) -> Vec<f32> {
         let mut a = self.actor.forward(obs);
         let noise = OffPolicy::normal(rng, a.len());
         for (a, n) in a.iter_mut().zip(noise) {
@@ -64,12 +70,7 @@ impl Td3 {
 
     /// One critic update on a fresh batch, then, every `policy_delay`-th, the actor's and the
     /// targets'.
-    fn learn_step(
-        &mut self,
-        policy: &ActorCritic,
-        rng: &mut ChaCha8Rng,
-        lanes: &Lanes,
-    ) -> Result<()> {
+    fn learn(&mut self, policy: &ActorCritic, rng: &mut ChaCha8Rng, lanes: &Lanes) -> Result<()> {
         let b = &mut self.base;
         b.draw(policy, rng);
         let (c, clip) = (self.cfg.policy_noise, self.cfg.noise_clip);
@@ -85,11 +86,11 @@ impl Td3 {
         let critics = [&b.critics[0], &b.critics[1]];
         // The batch's two halves side by side, merged in a fixed order: the same numbers on
         // one lane or two.
-        let [g1, g2] = losses::both(Some(lanes), |k| -> Result<CriticGrads> {
+        let [g1, g2] = losses::both(lanes, |k| -> Result<CriticGrads> {
             let (half, noise) = (&halves[k], OffPolicy::rows_of(&noise, w, &ranges[k]));
             if fused {
-                let y = losses::td3_targets(actor_t, targets, half, &noise, gamma, None);
-                Ok(losses::critic_grads(critics, half, &y, None))
+                let y = losses::td3_targets(actor_t, targets, half, &noise, gamma);
+                Ok(losses::critic_grads(critics, half, &y))
             } else {
                 let y = plain::td3_targets(actor_t, targets, half, &noise, gamma)?;
                 plain::critic_grads(critics, half, &y)
@@ -105,7 +106,7 @@ impl Td3 {
         }
         if b.actor_trains() {
             let (actor, critic, value) = (&self.actor, &b.critics[0], &b.value);
-            let [a1, a2] = losses::both(Some(lanes), |k| -> Result<ActorGrads> {
+            let [a1, a2] = losses::both(lanes, |k| -> Result<ActorGrads> {
                 let obs = &halves[k].obs;
                 if fused {
                     Ok(losses::td3_actor_grads(actor, critic, value, obs))
@@ -126,18 +127,6 @@ impl Td3 {
         }
         b.polyak_critics();
         Ok(())
-    }
-}
-
-impl OffPolicyLearner for Td3 {
-    fn base(&mut self) -> &mut OffPolicy {
-        &mut self.base
-    }
-    fn act(&self, obs: &[f32], rng: &mut ChaCha8Rng) -> Vec<f32> {
-        self.behave(obs, rng)
-    }
-    fn learn(&mut self, policy: &ActorCritic, rng: &mut ChaCha8Rng, lanes: &Lanes) -> Result<()> {
-        self.learn_step(policy, rng, lanes)
     }
 }
 

@@ -60,13 +60,19 @@ impl ObsNorm {
 
     /// Normalises rows of `src` into `dst`.
     pub fn apply(&self, src: &[f32], dst: &mut [f32]) {
+        dst.copy_from_slice(src);
+        self.apply_in_place(dst);
+    }
+
+    /// Normalises `rows` (`rows × dim`) in place.
+    pub fn apply_in_place(&self, rows: &mut [f32]) {
         let d = self.mean.len();
         // The same quotient as per element, with each column's square root taken once.
         let denom: Vec<f64> = self.var.iter().map(|v| (v + OBS_NORM_EPS).sqrt()).collect();
-        for (s_row, d_row) in src.chunks(d).zip(dst.chunks_mut(d)) {
+        for row in rows.chunks_mut(d) {
             for j in 0..d {
-                let z = (s_row[j] as f64 - self.mean[j]) / denom[j];
-                d_row[j] = (z as f32).clamp(-self.clip, self.clip);
+                let z = (row[j] as f64 - self.mean[j]) / denom[j];
+                row[j] = (z as f32).clamp(-self.clip, self.clip);
             }
         }
     }

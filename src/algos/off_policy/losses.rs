@@ -95,13 +95,9 @@ pub fn halves(n: usize) -> [std::ops::Range<usize>; 2] {
     [0..h, h..n]
 }
 
-/// `f(0)` and `f(1)`, side by side on two lanes when there are.
-pub fn both<R: Send>(lanes: Option<&Lanes>, f: impl Fn(usize) -> R + Sync) -> [R; 2] {
-    let mut v = match lanes {
-        Some(l) => l.map(2, f),
-        None => (0..2).map(f).collect(),
-    }
-    .into_iter();
+/// `f(0)` and `f(1)`, side by side when `lanes` has two.
+pub fn both<R: Send>(lanes: &Lanes, f: impl Fn(usize) -> R + Sync) -> [R; 2] {
+    let mut v = lanes.map(2, f).into_iter();
     let a = v.next().expect("two results");
     let b = v.next().expect("two results");
     [a, b]
@@ -126,7 +122,6 @@ pub fn td3_targets(
     b: &Batch,
     noise: &[f32],
     gamma: f32,
-    lanes: Option<&Lanes>,
 ) -> Vec<f32> {
     let d = actor_target.layout.in_dim;
     let w = actor_target.layout.out_dim;
@@ -135,23 +130,18 @@ pub fn td3_targets(
         *a = (*a + n).clamp(-1.0, 1.0);
     }
     let x = concat_rows(&b.next_obs, d, &next_actions, w);
-    let [q1, q2] = both(lanes, |i| critic_targets[i].forward(&x));
+    let [q1, q2] = [0, 1].map(|i| critic_targets[i].forward(&x));
     bellman(b, q1.iter().zip(&q2).map(|(a, b)| a.min(*b)), gamma)
 }
 
 /// The twin critics' squared errors against targets `y` on the batch's (s, a), and their
-/// gradients (each critic on its own lane when there are two).
-pub fn critic_grads(
-    critics: [&FlatNet; 2],
-    b: &Batch,
-    y: &[f32],
-    lanes: Option<&Lanes>,
-) -> CriticGrads {
+/// gradients.
+pub fn critic_grads(critics: [&FlatNet; 2], b: &Batch, y: &[f32]) -> CriticGrads {
     let w = b.actions.len() / b.size.max(1);
     let d = critics[0].layout.in_dim - w;
     let x = concat_rows(&b.obs, d, &b.actions, w);
     let n = b.size as f32;
-    let parts = both(lanes, |i| {
+    let parts = [0, 1].map(|i| {
         let pass = critics[i].forward_kept(x.clone());
         let g: Vec<f32> = pass
             .y
@@ -283,13 +273,12 @@ pub fn sac_targets(
     eps: &[f32],
     alpha: f32,
     gamma: f32,
-    lanes: Option<&Lanes>,
 ) -> Vec<f32> {
     let d = actor.layout.in_dim;
     let w = actor.layout.out_dim / 2;
     let s = squash(&actor.forward(&b.next_obs), eps, w);
     let x = concat_rows(&b.next_obs, d, &s.actions, w);
-    let [q1, q2] = both(lanes, |i| critic_targets[i].forward(&x));
+    let [q1, q2] = [0, 1].map(|i| critic_targets[i].forward(&x));
     let next = q1
         .iter()
         .zip(&q2)

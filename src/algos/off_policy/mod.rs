@@ -228,10 +228,8 @@ impl OffPolicy {
         let mut b = std::mem::take(&mut self.batch);
         self.buffer.sample_into(self.keys.batch_size, rng, &mut b);
         if let Some(norm) = &policy.obs_norm {
-            let raw = b.obs.clone();
-            norm.apply(&raw, &mut b.obs);
-            let raw = b.next_obs.clone();
-            norm.apply(&raw, &mut b.next_obs);
+            norm.apply_in_place(&mut b.obs);
+            norm.apply_in_place(&mut b.next_obs);
         }
         self.batch = b;
     }
