@@ -3,6 +3,7 @@
 use crate::config::Config;
 use crate::parallel::Lanes;
 use crate::policy::ActorCritic;
+use crate::progress::Progress;
 use crate::worlds::{make_world, ActionSpace, EpisodeRecord, Info, Outcome, VecEnv};
 use candle_core::Result;
 use rand::{Rng, SeedableRng};
@@ -25,6 +26,8 @@ pub struct EvalOptions {
     /// The threads the worlds step on (`None`: the calling thread). The episodes are the same
     /// on any number.
     pub lanes: Option<Arc<Lanes>>,
+    /// Counts finished episodes (`eval`'s progress); `None`: silent.
+    pub progress: Option<Progress>,
 }
 
 /// Worlds that held-out evaluation steps side by side.
@@ -44,6 +47,7 @@ impl Default for EvalOptions {
             stochastic: false,
             num_envs: EVAL_WORLDS,
             lanes: None,
+            progress: None,
         }
     }
 }
@@ -247,6 +251,9 @@ pub fn run_episodes_with(
             *len += 1;
             if step.terminated || step.truncated {
                 results.push(EpisodeResult::ended(*s, *ret, *len, &step.info));
+                if let Some(progress) = &opts.progress {
+                    progress.inc(1);
+                }
                 if (next as usize) < opts.episodes {
                     let s = eval_episode_seed(opts.seed, next);
                     env.reset_world(i, s);

@@ -42,6 +42,7 @@ pub mod snapshot;
 pub(crate) mod spaces;
 pub mod sweep;
 pub mod tabular;
+pub mod tensorboard;
 pub mod train;
 pub(crate) mod viz;
 pub mod worlds;

@@ -62,6 +62,8 @@ pub struct MetricsRow {
     pub wall_s: f32,
     /// Deterministic success rate on held-out episodes, when this update was evaluated.
     pub eval_success_rate: Option<f32>,
+    /// Mean return of those held-out episodes, when this update was evaluated.
+    pub eval_mean_return: Option<f32>,
     /// Each named reward term's mean per episode over the last episodes (the reward-term
     /// breakdown); written as extra `term_<name>` columns after [`COLUMNS`].
     pub terms: TermMeans,
@@ -84,7 +86,7 @@ pub fn term_columns(names: &[&str]) -> Vec<String> {
 }
 
 /// Column names of `metrics.csv`, in order.
-pub const COLUMNS: [&str; 20] = [
+pub const COLUMNS: [&str; 21] = [
     "env_steps",
     "episodes",
     "mean_return",
@@ -105,6 +107,7 @@ pub const COLUMNS: [&str; 20] = [
     "steps_per_second",
     "wall_s",
     "eval_success_rate",
+    "eval_mean_return",
 ];
 
 impl MetricsRow {
@@ -132,6 +135,9 @@ impl MetricsRow {
             format!("{:.0}", self.steps_per_second),
             format!("{:.2}", self.wall_s),
             self.eval_success_rate
+                .map(|v| format!("{v:.4}"))
+                .unwrap_or_default(),
+            self.eval_mean_return
                 .map(|v| format!("{v:.4}"))
                 .unwrap_or_default(),
         ]
@@ -416,6 +422,7 @@ pub fn read_metrics_with_terms(
             steps_per_second: num("steps_per_second")?,
             wall_s: num("wall_s")?,
             eval_success_rate: get("eval_success_rate")?.map(|v| v as f32),
+            eval_mean_return: get("eval_mean_return")?.map(|v| v as f32),
             terms: TermMeans {
                 names,
                 means: any.then_some(means),

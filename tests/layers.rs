@@ -25,7 +25,7 @@ const LAYERS: &[&[&str]] = &[
     // algorithms, pictures and the classical controllers
     &["algos", "viz", "control"],
     // held-out evaluation, checkpoints
-    &["eval", "checkpoint"],
+    &["eval", "checkpoint", "tensorboard"],
     // the metrics log
     &["metrics"],
     // networks and worlds: siblings, neither imports the other

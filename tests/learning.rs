@@ -31,6 +31,7 @@ fn random_episodes(config: &Config) -> Vec<EpisodeResult> {
         stochastic: true,
         num_envs: 16,
         lanes: None,
+        progress: None,
     };
     run_random_episodes(config, &opts).unwrap()
 }

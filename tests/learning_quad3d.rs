@@ -16,6 +16,7 @@ fn ppo_learns_to_take_off_in_hover3d() {
         stochastic: false,
         num_envs: 16,
         lanes: None,
+        progress: None,
     };
     let (mut untrained, _, _) = build(&config).unwrap();
     let before = evaluate(&mut untrained, &config, &opts).unwrap();

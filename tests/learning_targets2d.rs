@@ -109,6 +109,7 @@ fn monte_carlo_beats_a_random_policy() {
         stochastic: false,
         num_envs: 1,
         lanes: None,
+        progress: None,
     };
     let results = run_table_episodes(&learner.table, &world, 0.1, &opts);
     let greedy = results.iter().map(|r| r.ret as f64).sum::<f64>() / 100.0;

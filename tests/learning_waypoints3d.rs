@@ -15,6 +15,7 @@ fn ppo_learns_to_pick_up_targets_with_the_quadrotor() {
         stochastic: false,
         num_envs: 16,
         lanes: None,
+        progress: None,
     };
     let random = summarise(&run_random_episodes(&config, &opts).unwrap(), &opts);
     let report = common::train_in_temp(&config, "waypoints3d");

@@ -87,7 +87,7 @@ fn a_trained_policy_replays_the_episodes_eval_ran_and_training_logs_reward_terms
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     assert_eq!(header[0], "env_steps");
     let cols = flightschool::metrics::COLUMNS.len();
-    assert_eq!(header[cols - 1], "eval_success_rate");
+    assert_eq!(header[cols - 1], "eval_mean_return");
     assert_eq!(
         &header[cols..],
         &["term_progress", "term_landed", "term_failure"]

@@ -115,7 +115,7 @@ fn the_pid_alone_flies_two_conditions_and_eval_flies_it_too() {
         .output()
         .unwrap();
     assert_ok(&out);
-    let rows = read_rows(&dir.join("robustness-pid"));
+    let rows = read_rows(&dir.join("checkpoints/robustness/pid"));
     assert_eq!(rows.len(), 2);
     assert_eq!(
         (&*rows[0][1], &*rows[1][1]),
@@ -171,7 +171,7 @@ fn bad_input_gets_one_clear_line() {
         .output()
         .unwrap();
     assert_one_clear_line(&out, &["--controller pid", "targets2d"]);
-    assert!(!dir.join("robustness-pid").exists());
+    assert!(!dir.join("checkpoints/robustness/pid").exists());
 }
 
 #[test]

@@ -4,6 +4,7 @@
 use crate::checkpoint::{load_policy, peek_format, TABLE_FORMAT};
 use crate::config::Config;
 use crate::eval::{evaluate, EvalOptions};
+use crate::progress::Progress;
 use anyhow::Result;
 use std::path::PathBuf;
 
@@ -55,6 +56,9 @@ pub struct EvalArgs {
     /// offline) to this file.
     #[arg(long, value_name = "FILE.html")]
     pub replay: Option<PathBuf>,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Runs `eval` (prints the report, as text or JSON, and any files it wrote).
@@ -65,8 +69,20 @@ pub fn run(args: EvalArgs) -> Result<()> {
         stochastic: args.stochastic || args.random,
         num_envs: crate::eval::EVAL_WORLDS,
         lanes: None,
+        progress: None,
     }
     .on_threads(args.threads)?;
+    // The report's episodes count into the progress display; a replay's or plot's do not.
+    let progress = Progress::detect(
+        opts.episodes as u64,
+        "episodes",
+        !args.quiet,
+        crate::progress::DEFAULT_EVERY_S,
+    );
+    let counted = EvalOptions {
+        progress: Some(progress.clone()),
+        ..opts.clone()
+    };
     let (config, report) = match &args.checkpoint {
         Some(path) if peek_format(path)?.as_deref() == Some(TABLE_FORMAT) => {
             if args.replay.is_some() {
@@ -76,12 +92,12 @@ pub fn run(args: EvalArgs) -> Result<()> {
                 );
             }
             let (table, config) = crate::tabular::mc::load_table(path)?;
-            let report = crate::tabular::mc::evaluate_table(&table, &config, &opts);
+            let report = crate::tabular::mc::evaluate_table(&table, &config, &counted);
             (config, report)
         }
         Some(path) => {
             let (mut policy, config, _) = load_policy(path)?;
-            let report = evaluate(&mut policy, &config, &opts)?;
+            let report = evaluate(&mut policy, &config, &counted)?;
             if let Some(svg) = &args.trajectories {
                 crate::viz::trajectories::draw_evaluation(
                     svg,
@@ -108,7 +124,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
                 let mut act = pid.clone().into_actor();
                 write_replay(html, &config, &mut act, &opts, "PID controller", args.json)?;
             }
-            let results = crate::eval::run_episodes_with(&config, &opts, &mut pid.into_actor())?;
+            let results = crate::eval::run_episodes_with(&config, &counted, &mut pid.into_actor())?;
             (config, crate::eval::summarise(&results, &opts))
         }
         None => {
@@ -117,10 +133,11 @@ pub fn run(args: EvalArgs) -> Result<()> {
                 let mut act = crate::eval::random_policy(&config, &opts);
                 write_replay(html, &config, &mut act, &opts, "random policy", args.json)?;
             }
-            let results = crate::eval::run_random_episodes(&config, &opts)?;
+            let results = crate::eval::run_random_episodes(&config, &counted)?;
             (config, crate::eval::summarise(&results, &opts))
         }
     };
+    progress.finish();
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

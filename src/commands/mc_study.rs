@@ -6,8 +6,9 @@ use std::path::PathBuf;
 /// Arguments of `mc-study`.
 #[derive(Debug, clap::Args)]
 pub struct McStudyArgs {
-    /// Output folder for fig1.svg, fig2.svg, fig1_curve.csv, summary.csv, summary.md.
-    #[arg(long, default_value = "benches/results/mc-study")]
+    /// Output folder for fig1.svg, fig2.svg, fig1_curve.csv, summary.csv, summary.md (the
+    /// committed study is in benches/results/mc-study; give that folder to refresh it).
+    #[arg(long, default_value = "checkpoints/mc-study")]
     pub out: PathBuf,
     /// Base config (default: the embedded configs/targets2d-mc.toml).
     #[arg(long)]

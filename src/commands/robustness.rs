@@ -43,8 +43,10 @@ pub struct RobustnessArgs {
     /// "motor lag 0.05 s", "sensor noise", "wind 5%", "combined heavy", "combined light".
     #[arg(long = "condition", value_name = "NAME")]
     pub conditions: Vec<String>,
-    /// Where to write robustness.csv, .json and .svg (default: `<checkpoint stem>-robustness/`
-    /// beside the first checkpoint, or `robustness-pid/` for the controller alone).
+    /// Where to write robustness.csv, .json and .svg (default:
+    /// `checkpoints/robustness/<folder>-<stem>/` for the first checkpoint, e.g.
+    /// `checkpoints/robustness/zoo-hover3d-robust/`, or `checkpoints/robustness/pid/` for the
+    /// controller alone).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Also write a few episodes of one condition (--replay-condition) as an HTML replay, the
@@ -112,6 +114,7 @@ pub fn run(args: RobustnessArgs) -> Result<()> {
         stochastic: false,
         num_envs: crate::eval::EVAL_WORLDS,
         lanes: None,
+        progress: None,
     }
     .on_threads(args.threads)?;
     let progress = !args.quiet && std::io::stderr().is_terminal();
@@ -147,14 +150,25 @@ fn with_sets(from: &str, sets: &[String]) -> String {
     }
 }
 
-/// The default output folder: `<stem>-robustness/` beside the first checkpoint, else
-/// `robustness-pid/` in the working folder.
+/// The default output folder, under the run output folder `checkpoints/` so that it never
+/// lands among committed files: `checkpoints/robustness/<folder>-<stem>/` for the first
+/// checkpoint (its folder's name and its file's stem), else `checkpoints/robustness/pid/`.
 fn default_out(checkpoints: &[PathBuf]) -> PathBuf {
+    let root = PathBuf::from("checkpoints").join("robustness");
     match checkpoints.first() {
         Some(c) => {
             let stem = c.file_stem().unwrap_or_default().to_string_lossy();
-            c.with_file_name(format!("{stem}-robustness"))
+            let folder = c
+                .canonicalize()
+                .ok()
+                .and_then(|p| {
+                    p.parent()?
+                        .file_name()
+                        .map(|n| n.to_string_lossy().into_owned())
+                })
+                .unwrap_or_else(|| "here".to_string());
+            root.join(format!("{folder}-{stem}"))
         }
-        None => PathBuf::from("robustness-pid"),
+        None => root.join("pid"),
     }
 }

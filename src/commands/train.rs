@@ -1,5 +1,6 @@
 //! `flightschool train`: trains a run (or resumes one) and prints where it went.
 
+use crate::run_dir::{default_run_dir, resolve_run_dir};
 use crate::train::state::STATE_FILE;
 use crate::train::{train, TrainOptions};
 use anyhow::Result;
@@ -43,7 +44,11 @@ pub struct TrainArgs {
     /// the optimiser, worlds and generators start fresh.
     #[arg(long, value_name = "FILE")]
     pub init_from: Option<PathBuf>,
-    /// No progress bar.
+    /// Overwrite the run directory if it already holds a run. Without it, a --run-dir that
+    /// holds a run is refused, and the default directory moves on to the next free `_1`, `_2`.
+    #[arg(long, conflicts_with = "resume")]
+    pub force: bool,
+    /// No progress output.
     #[arg(long)]
     pub quiet: bool,
 }
@@ -110,16 +115,26 @@ pub fn run(args: TrainArgs) -> Result<()> {
             args.run_dir.clone(),
         ),
     };
-    let stop = stop_on_ctrl_c("finishing the current update and saving…");
-    let opts = TrainOptions {
+    let mut opts = TrainOptions {
         run_dir,
         init_from: args.init_from.clone(),
         resume: args.resume.is_some(),
+        force: args.force,
         progress: !args.quiet,
-        stop: Some(stop),
+        stop: None,
         step_counter: None,
         fault: None,
     };
+    let run_dir = resolve_run_dir(&config, &opts)?;
+    if opts.run_dir.is_none() && run_dir != default_run_dir(&config) {
+        eprintln!(
+            "note: {} already holds a run, so this one goes to {} (--force overwrites the first)",
+            default_run_dir(&config).display(),
+            run_dir.display()
+        );
+    }
+    opts.run_dir = Some(run_dir.clone());
+    opts.stop = Some(stop_on_ctrl_c("finishing the current update and saving…"));
     match args.resume.as_ref().map(|d| d.join(STATE_FILE)) {
         Some(state) if state.exists() => println!(
             "resuming {} with {} (seed {}) from {}",
@@ -135,11 +150,12 @@ pub fn run(args: TrainArgs) -> Result<()> {
             config.train.seed
         ),
         None => println!(
-            "training {} with {} (seed {}) for {} env steps",
+            "training {} with {} (seed {}) for {} env steps into {}",
             config.env.name.as_str(),
             config.train.algo.as_str(),
             config.train.seed,
-            config.train.total_steps
+            config.train.total_steps,
+            run_dir.display()
         ),
     }
     let report = train(&config, &opts)?;

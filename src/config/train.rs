@@ -75,6 +75,12 @@ pub struct TrainSection {
     /// composition of candle ops, the reference the fused path is tested against. Part of a
     /// run's identity: the two agree to float rounding, not bit for bit.
     pub fused: bool,
+    /// Write TensorBoard event files (`events.out.tfevents.*`) into the run directory: every
+    /// metrics row as scalars under Stable-Baselines3's tag names, for `tensorboard --logdir`.
+    pub tensorboard: bool,
+    /// When stderr is not a terminal (a Slurm or CI log, a file), print one plain progress line
+    /// every this many seconds; a terminal gets a live bar instead.
+    pub progress_every_s: f64,
 }
 
 impl Default for TrainSection {
@@ -89,6 +95,8 @@ impl Default for TrainSection {
             run_root: "checkpoints".to_string(),
             threads: 2,
             fused: true,
+            tensorboard: true,
+            progress_every_s: 10.0,
         }
     }
 }
@@ -99,5 +107,6 @@ impl TrainSection {
         c.at_least("train.total_steps", self.total_steps as usize, 1);
         c.at_least("train.eval_episodes", self.eval_episodes, 1);
         c.at_least("train.threads", self.threads, 1);
+        c.positive("train.progress_every_s", self.progress_every_s);
     }
 }

@@ -191,25 +191,29 @@ pub fn run(
             .collect::<Result<Vec<_>>>()?;
         configs.push(cs);
     }
-    let bar = crate::progress::bar(
-        (sources.len() * conditions.len()) as u64,
-        "conditions",
+    let bar = crate::progress::Progress::detect(
+        (sources.len() * conditions.len() * opts.episodes) as u64,
+        "episodes",
         progress,
+        crate::progress::DEFAULT_EVERY_S,
     );
+    let counted = EvalOptions {
+        progress: Some(bar.clone()),
+        ..opts.clone()
+    };
     let mut rows = Vec::new();
     for (source, cs) in sources.iter_mut().zip(&configs) {
         for (condition, config) in conditions.iter().zip(cs) {
             bar.set_message(format!("{}: {}", source.label(), condition.name));
             let results = source
                 .with_actor(config, opts, |act| {
-                    Ok(crate::eval::run_episodes_with(config, opts, act)?)
+                    Ok(crate::eval::run_episodes_with(config, &counted, act)?)
                 })
                 .with_context(|| format!("{}: condition \"{}\"", source.label(), condition.name))?;
             rows.push(Row::of(source.label(), condition, &results));
-            bar.inc(1);
         }
     }
-    bar.finish_and_clear();
+    bar.finish();
     Ok(rows)
 }
 

@@ -153,14 +153,13 @@ pub fn run(sweep: &Sweep, opts: &SweepOptions) -> Result<Summary> {
     }
     .min(todo.len().max(1));
     let total_steps: u64 = todo.iter().map(|r| r.config.train.total_steps).sum();
-    let bar = crate::progress::bar(total_steps, "env steps", opts.progress);
-    let say = |line: String| {
-        if opts.progress {
-            bar.println(line);
-        } else {
-            println!("{line}");
-        }
-    };
+    let bar = crate::progress::Progress::detect(
+        total_steps,
+        "env steps",
+        opts.progress,
+        crate::progress::DEFAULT_EVERY_S,
+    );
+    let say = |line: String| bar.println(line);
     let counter = Arc::new(AtomicU64::new(0));
     let finished = Mutex::new(Vec::new());
     let errors = Mutex::new(Vec::new());
@@ -192,7 +191,7 @@ pub fn run(sweep: &Sweep, opts: &SweepOptions) -> Result<Summary> {
         },
         || bar.set_position(counter.load(Ordering::Relaxed)),
     );
-    bar.finish_and_clear();
+    bar.finish();
     if let Some(e) = errors.into_inner().expect("not poisoned").first() {
         anyhow::bail!("sweep run failed: {e}");
     }
@@ -261,6 +260,7 @@ fn run_one(
             run_dir: Some(dir.clone()),
             init_from: None,
             resume: matches!(start, RunStart::Resume { .. }),
+            force: false,
             progress: false,
             stop,
             step_counter: Some(counter),

@@ -48,6 +48,7 @@ pub fn study_run(config: &Config, seed: u64, eval_episodes: usize) -> StudyRun {
         stochastic: false,
         num_envs: 1,
         lanes: None,
+        progress: None,
     };
     StudyRun {
         returns,
@@ -264,7 +265,12 @@ fn study_jobs(b: Setting, panels: &[Figure2Panel], opts: &StudyOptions) -> Vec<(
 
 /// Runs every job on `opts.threads` worker threads; the results are in job order.
 fn run_jobs(base: &Config, jobs: &[(Setting, u64)], opts: &StudyOptions) -> Result<Vec<StudyRun>> {
-    let bar = crate::progress::bar(jobs.len() as u64, "runs", opts.progress);
+    let bar = crate::progress::Progress::detect(
+        jobs.len() as u64,
+        "runs",
+        opts.progress,
+        crate::progress::DEFAULT_EVERY_S,
+    );
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads.max(1))
         .build()
@@ -278,7 +284,7 @@ fn run_jobs(base: &Config, jobs: &[(Setting, u64)], opts: &StudyOptions) -> Resu
             })
             .collect()
     });
-    bar.finish_and_clear();
+    bar.finish();
     Ok(results)
 }
 

@@ -21,7 +21,12 @@ pub fn train_mc(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
     check_world(config)?;
     let run_dir = prepare_run_dir(config, opts)?;
     let total = config.mc.episodes;
-    let bar = crate::progress::bar(total, "episodes", opts.progress);
+    let bar = crate::progress::Progress::detect(
+        total,
+        "episodes",
+        opts.progress,
+        config.train.progress_every_s,
+    );
     let mut learner = McLearner::new(&config.targets2d, &config.mc, config.train.seed);
     let mut episodes: Vec<McEpisode> = Vec::with_capacity(total as usize);
     let start = Instant::now();
@@ -35,18 +40,18 @@ pub fn train_mc(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
         if k % 100 == 99 || k + 1 == total {
             let tail = &episodes[episodes.len().saturating_sub(ROLLING_WINDOW)..];
             let n = tail.len() as f32;
-            bar.set_position(k + 1);
             bar.set_message(format!(
                 "return {:8.2}  targets {:4.2}  ε {:.3}",
                 tail.iter().map(|e| e.ret).sum::<f32>() / n,
                 tail.iter().map(|e| e.targets as f32).sum::<f32>() / n,
                 learner.epsilon
             ));
+            bar.set_position(k + 1);
         }
     }
     write_episodes(&run_dir.join("episodes.csv"), &episodes)?;
     let wall_s = start.elapsed().as_secs_f64();
-    bar.finish_and_clear();
+    bar.finish();
 
     let n_eps = episodes.len() as u64;
     for name in ["final.safetensors", "best.safetensors"] {
@@ -64,6 +69,7 @@ pub fn train_mc(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
         stochastic: false,
         num_envs: 1,
         lanes: None,
+        progress: None,
     };
     let final_eval = evaluate_table(&learner.table, config, &eval_opts);
     draw_curves(&run_dir.join("curves.svg"), &episodes, config.train.seed)?;

@@ -6,13 +6,14 @@
 use crate::algos::{make_algorithm, Algorithm};
 use crate::checkpoint::{load_policy, save_policy};
 use crate::config::Config;
-use crate::eval::{evaluate, EvalOptions};
+use crate::eval::{evaluate, EvalOptions, EvalReport};
 use crate::metrics::{read_metrics_with_terms, CsvLog, MetricsRow, UpdateStats};
 use crate::parallel::Lanes;
 use crate::policy::ActorCritic;
+use crate::progress::Progress;
+use crate::tensorboard::EventWriter;
 use crate::worlds::VecEnv;
 use anyhow::{bail, Context, Result};
-use indicatif::ProgressBar;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
@@ -64,7 +65,6 @@ pub fn train(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
 /// The network training loop (see the module docs): set up or resume, update until the step
 /// budget is spent (or the run is stopped), write the final files.
 pub fn train_network(config: &Config, opts: &TrainOptions) -> Result<TrainReport> {
-    refuse_init_from_into_a_run(config, opts)?;
     let mut run = Run::start(config, opts)?;
     while run.lp.env_steps < config.train.total_steps {
         if opts.stop.as_ref().is_some_and(|s| s.load(Ordering::SeqCst)) {
@@ -74,27 +74,6 @@ pub fn train_network(config: &Config, opts: &TrainOptions) -> Result<TrainReport
         run.update()?;
     }
     run.finish()
-}
-
-/// `--init-from` starts a new run, so it refuses a run directory that already holds one.
-fn refuse_init_from_into_a_run(config: &Config, opts: &TrainOptions) -> Result<()> {
-    let Some(file) = &opts.init_from else {
-        return Ok(());
-    };
-    let dir = opts
-        .run_dir
-        .clone()
-        .unwrap_or_else(|| default_run_dir(config));
-    if dir.join("metrics.csv").exists() {
-        bail!(
-            "{}: already holds a run; --init-from {} starts a new one, so give it a new \
-             --run-dir (or continue this run exactly with --resume {})",
-            dir.display(),
-            file.display(),
-            dir.display()
-        );
-    }
-    Ok(())
 }
 
 /// A network run under way: what it trains, where it writes, and where its loop stands.
@@ -113,7 +92,9 @@ struct Run<'a> {
     log: CsvLog,
     /// The metrics rows so far (for the learning-curve plot and the report).
     rows: Vec<MetricsRow>,
-    bar: ProgressBar,
+    bar: Progress,
+    /// The TensorBoard event file (`train.tensorboard`).
+    events: Option<EventWriter>,
     eval_opts: EvalOptions,
     /// When this session started, and the env steps it started from.
     start: Instant,
@@ -147,8 +128,15 @@ impl<'a> Run<'a> {
             fresh(config, opts, &metrics_path, &mut policy, env.reward_terms())?
         };
         let total = config.train.total_steps;
-        let bar = crate::progress::bar(total, "steps", opts.progress);
-        bar.set_position(lp.env_steps.min(total));
+        let bar = Progress::detect(total, "steps", opts.progress, config.train.progress_every_s);
+        bar.start_at(lp.env_steps.min(total));
+        let events = match config.train.tensorboard {
+            true => Some(EventWriter::create(
+                &run_dir,
+                resuming.then_some(lp.env_steps),
+            )?),
+            false => None,
+        };
         // The plain reference path's optimiser (candle-optimisers) keeps its moments private, so
         // only the fused path saves a training state.
         let stateful = config.train.fused;
@@ -176,6 +164,7 @@ impl<'a> Run<'a> {
             log,
             rows,
             bar,
+            events,
             eval_opts: eval_options(config, lanes),
             start: Instant::now(),
             interrupted: false,
@@ -201,10 +190,16 @@ impl<'a> Run<'a> {
         }
         self.lp.window.extend(&update.episodes);
         let mut row = self.metrics_row(update.stats);
-        row.eval_success_rate = self.evaluate_periodically()?;
+        if let Some(report) = self.evaluate_periodically()? {
+            row.eval_success_rate = Some(report.success_rate as f32);
+            row.eval_mean_return = Some(report.mean_return as f32);
+        }
         self.log
             .write(&row)
             .with_context(|| format!("{}: cannot write", self.metrics_path.display()))?;
+        if let Some(events) = &mut self.events {
+            events.row(&row)?;
+        }
         if self.stateful && self.lp.env_steps >= self.lp.next_checkpoint {
             self.lp.next_checkpoint += self.config.train.checkpoint_every;
             self.last_state = Some(self.save_state()?);
@@ -262,20 +257,21 @@ impl<'a> Run<'a> {
             steps_per_second: ((lp.env_steps - self.start_steps) as f64 / session.max(1e-9)) as f32,
             wall_s: (lp.wall_s + session) as f32,
             eval_success_rate: None,
+            eval_mean_return: None,
             terms: lp.window.term_means(self.env.reward_terms()),
         }
     }
 
-    /// Every `train.eval_every` steps: the held-out success rate (and `best.safetensors` when
+    /// Every `train.eval_every` steps: the held-out evaluation (and `best.safetensors` when
     /// it is the best so far); `None` between evaluations.
-    fn evaluate_periodically(&mut self) -> Result<Option<f32>> {
+    fn evaluate_periodically(&mut self) -> Result<Option<EvalReport>> {
         if self.lp.env_steps < self.lp.next_eval {
             return Ok(None);
         }
         self.lp.next_eval += self.config.train.eval_every;
         let report = evaluate(&mut self.policy, self.config, &self.eval_opts)?;
         self.keep_if_best(report.success_rate)?;
-        Ok(Some(report.success_rate as f32))
+        Ok(Some(report))
     }
 
     /// Saves the policy as `best.safetensors` when `success_rate` is at least the best so far.
@@ -311,18 +307,18 @@ impl<'a> Run<'a> {
         Ok(self.lp.env_steps)
     }
 
-    /// The progress bar's position and message after `row`.
+    /// The progress display's message and position after `row`.
     fn show(&self, row: &MetricsRow) {
         let total = self.config.train.total_steps;
-        self.bar.set_position(self.lp.env_steps.min(total));
         self.bar.set_message(format!(
-            "return {:8.2}  success {:5.1}%{}",
+            "return {:.2}  success {:.1}%{}",
             row.mean_return,
             100.0 * row.success_rate,
             row.eval_success_rate
-                .map(|v| format!("  held-out {:5.1}%", 100.0 * v))
+                .map(|v| format!("  held-out {:.1}%", 100.0 * v))
                 .unwrap_or_default()
         ));
+        self.bar.set_position(self.lp.env_steps.min(total));
     }
 
     /// The end of the run: the last state, then the final write-out.
@@ -331,7 +327,7 @@ impl<'a> Run<'a> {
             self.save_state()?;
         }
         let wall_s = self.lp.wall_s + self.start.elapsed().as_secs_f64();
-        self.bar.finish_and_clear();
+        self.bar.finish();
         self.write_out(wall_s)
     }
 
@@ -349,6 +345,7 @@ impl<'a> Run<'a> {
         self.keep_if_best(final_eval.success_rate)?;
         if let Some(last) = self.rows.last_mut() {
             last.eval_success_rate = Some(final_eval.success_rate as f32);
+            last.eval_mean_return = Some(final_eval.mean_return as f32);
         }
         let title = format!(
             "{} / {} / seed {}",
@@ -396,6 +393,7 @@ fn eval_options(config: &Config, lanes: Arc<Lanes>) -> EvalOptions {
         stochastic: false,
         num_envs: crate::eval::EVAL_WORLDS,
         lanes: Some(lanes),
+        progress: None,
     }
 }
 
