@@ -13,6 +13,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from ._core import OUTCOMES, SingleWorld, VecWorld
+from ._render import Renderer
 
 #: The worlds, by the names configs and checkpoints use.
 WORLDS = ("landing2d", "targets2d", "hover3d", "navigate3d", "mission3d", "waypoints3d")
@@ -79,6 +80,13 @@ def _outcome(code: int) -> str:
     return OUTCOMES[code] if code >= 0 else "timeout"
 
 
+def _render_mode(render_mode: str | None) -> str | None:
+    """Checks a `render_mode`: `None` or `"rgb_array"`."""
+    if render_mode not in (None, "rgb_array"):
+        raise ValueError(f"render_mode {render_mode!r}: expected None or 'rgb_array'")
+    return render_mode
+
+
 class FlightschoolEnv(gym.Env):
     """One flightschool world as a `gymnasium.Env`.
 
@@ -93,9 +101,13 @@ class FlightschoolEnv(gym.Env):
     `truncated` the world's time limit. `info["reward_terms"]` holds the reward's named terms
     (they sum to the reward); the last step of an episode adds `outcome` (one of `OUTCOMES`),
     `success` and `targets` (targets reached, for the worlds that have them).
+
+    `render_mode="rgb_array"`: `render()` returns an `(H, W, 3)` `uint8` image of the world now,
+    drawn from what the replay viewer shows (`metadata["render_fps"]`: control steps per
+    second).
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"]}
 
     def __init__(
         self,
@@ -104,8 +116,10 @@ class FlightschoolEnv(gym.Env):
         config: str | None = None,
         config_text: str | None = None,
         evaluation: bool = False,
+        render_mode: str | None = None,
         **overrides: Any,
     ):
+        self.render_mode = _render_mode(render_mode)
         self._world = SingleWorld(
             env_id, config, config_text, override_strings(overrides), evaluation
         )
@@ -115,11 +129,23 @@ class FlightschoolEnv(gym.Env):
         self.config = self._spec.config
         self.observation_space = self._spec.observation_space
         self.action_space = self._spec.action_space
-        self.render_mode = None
+        self._renderer = Renderer(*self._world.scene())
+        self.metadata = {**type(self).metadata, "render_fps": self._renderer.fps}
+        self._started = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        self._started = True
         return _f32(self._world.reset(seed), -1), {}
+
+    def render(self):
+        """The world now as an `(H, W, 3)` `uint8` image (`render_mode="rgb_array"`), else
+        `None`."""
+        if self.render_mode is None:
+            return None
+        if not self._started:
+            raise RuntimeError("render: call reset() first")
+        return self._renderer.frame(self._world.view())
 
     def _action(self, action) -> np.ndarray:
         spec = self._spec
@@ -137,7 +163,7 @@ class FlightschoolEnv(gym.Env):
 
     def step(self, action):
         obs, reward, terminated, truncated, terms, outcome, success, targets = self._world.step(
-            self._action(action)
+            self._action(action).tobytes()
         )
         obs = _f32(obs, -1)
         terms = _f32(terms, -1).tolist()
@@ -163,9 +189,12 @@ class FlightschoolVectorEnv(gym.vector.VectorEnv):
     `info["_final_obs"]`, `info["_final_info"]`), laid out as Gymnasium's own `SyncVectorEnv`
     lays them out. Seeding: `reset(seed=s)` draws every episode seed, world by world, from one
     stream started at `s`, exactly as training's Rust `VecEnv` does.
+
+    `render_mode="rgb_array"`: `render()` returns a tuple of every world's image (as
+    `FlightschoolEnv.render` draws it).
     """
 
-    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
+    metadata = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(
         self,
@@ -176,8 +205,10 @@ class FlightschoolVectorEnv(gym.vector.VectorEnv):
         config_text: str | None = None,
         evaluation: bool = False,
         threads: int = 1,
+        render_mode: str | None = None,
         **overrides: Any,
     ):
+        self.render_mode = _render_mode(render_mode)
         self._vec = VecWorld(
             int(num_envs),
             env_id,
@@ -196,7 +227,17 @@ class FlightschoolVectorEnv(gym.vector.VectorEnv):
         self.single_action_space = self._spec.action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.render_mode = None
+        self._renderer = Renderer(*self._vec.scene())
+        self.metadata = {**type(self).metadata, "render_fps": self._renderer.fps}
+        self._started = False
+
+    def render(self):
+        """A tuple of every world's image now (`render_mode="rgb_array"`), else `None`."""
+        if self.render_mode is None:
+            return None
+        if not self._started:
+            raise RuntimeError("render: call reset() first")
+        return tuple(self._renderer.frame(self._vec.view(i)) for i in range(self.num_envs))
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if seed is not None and not isinstance(seed, (int, np.integer)):
@@ -207,6 +248,7 @@ class FlightschoolVectorEnv(gym.vector.VectorEnv):
         super().reset(seed=seed)
         if seed is None:
             seed = int(self.np_random.integers(0, 2**63))
+        self._started = True
         return _f32(self._vec.reset(int(seed)), self.num_envs, -1), {}
 
     def _actions(self, actions) -> np.ndarray:
@@ -228,7 +270,7 @@ class FlightschoolVectorEnv(gym.vector.VectorEnv):
         return out
 
     def step(self, actions):
-        raw = self._vec.step(self._actions(actions))
+        raw = self._vec.step(self._actions(actions).tobytes())
         n = self.num_envs
         obs = _f32(raw[0], n, -1)
         rewards = np.frombuffer(raw[1], dtype=np.float32)
@@ -274,18 +316,21 @@ def make(
     *,
     config: str | None = None,
     threads: int = 1,
+    render_mode: str | None = None,
     **overrides: Any,
 ) -> FlightschoolEnv | FlightschoolVectorEnv:
     """A flightschool world: a `FlightschoolEnv` (a `gymnasium.Env`), or with `num_envs` a
     `FlightschoolVectorEnv` of that many copies. `config` is a TOML config file (its
     `env.name` picks the world when `env_id` is omitted); every other keyword is a
     `section.key=value` override, as `--set`:
-    `make("landing2d", num_envs=8, **{"landing2d.reward": "progress"})`."""
+    `make("landing2d", num_envs=8, **{"landing2d.reward": "progress"})`. `render_mode` is
+    `None` or `"rgb_array"`."""
     if env_id is None and config is None:
         raise ValueError(f"make: name a world ({', '.join(WORLDS)}) or a config file")
     if num_envs is None:
-        return FlightschoolEnv(env_id, config=config, **overrides)
-    return FlightschoolVectorEnv(env_id, num_envs, config=config, threads=threads, **overrides)
+        return FlightschoolEnv(env_id, config=config, render_mode=render_mode, **overrides)
+    return FlightschoolVectorEnv(env_id, num_envs, config=config, threads=threads,
+                                 render_mode=render_mode, **overrides)
 
 
 def make_vec(env_id: str | None = None, num_envs: int = 8, **kwargs: Any) -> FlightschoolVectorEnv:

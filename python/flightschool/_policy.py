@@ -63,7 +63,7 @@ class LoadedPolicy:
     def act(self, obs, deterministic: bool = True):
         """Actions for raw observations (see the class description)."""
         batch, single = self._batch(obs)
-        actions = np.frombuffer(self._policy.act(batch, bool(deterministic)), dtype=np.float32)
+        actions = np.frombuffer(self._policy.act(batch.tobytes(), bool(deterministic)), dtype=np.float32)
         actions = actions.reshape(len(batch), -1)
         if self._kind == "multi_binary":
             actions = actions.astype(np.int8)
@@ -76,7 +76,7 @@ class LoadedPolicy:
     def distribution(self, obs) -> tuple[np.ndarray, np.ndarray]:
         """`(params, values)` for raw observations, as `flightschool act` prints them."""
         batch, single = self._batch(obs)
-        params, values = self._policy.distribution(batch)
+        params, values = self._policy.distribution(batch.tobytes())
         params = np.frombuffer(params, dtype=np.float32).reshape(len(batch), -1)
         values = np.frombuffer(values, dtype=np.float32)
         return (params[0], values[0]) if single else (params, values)

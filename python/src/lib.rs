@@ -1,17 +1,18 @@
 //! `flightschool._core`: the Rust side of the Python package. Thin wrappers over the crate's
 //! worlds ([`World`], [`VecEnv`] with its autoreset rule), its config loader (the same
 //! `section.key=value` overrides as `--set`) and its checkpoint loader. The Gymnasium classes
-//! are written in Python on top of these (`python/flightschool/`).
+//! are written in Python on top of these (`python/flightschool/`). Each world also shows what
+//! a replay draws of it ([`ReplayView`]), which the Python side renders as an image.
 
 use flightschool::checkpoint::load_policy;
 use flightschool::config::Config;
 use flightschool::parallel::Lanes;
 use flightschool::policy::ActorCritic;
-use flightschool::worlds::{make_world, ActionSpace, Outcome, VecEnv, World};
-use pyo3::buffer::PyBuffer;
+use flightschool::snapshot::Snapshot;
+use flightschool::worlds::{kind, make_world, ActionSpace, Outcome, ReplayView, VecEnv, World};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyByteArray, PyDict};
+use pyo3::types::{PyByteArray, PyBytes, PyDict};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
@@ -106,15 +107,30 @@ fn bytes<'py, T: Pod>(
     })
 }
 
-/// The `float32` values of a Python buffer (a contiguous numpy array).
-fn floats(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<f32>> {
-    let buf = PyBuffer::<f32>::get(obj)?;
-    buf.to_vec(py)
+/// The native-endian `float32` values of a `bytes` object, as the Python side sends arrays
+/// (`numpy.ndarray.tobytes()`: the stable ABI has no buffer protocol before Python 3.11).
+fn floats(obj: &Bound<'_, PyAny>) -> PyResult<Vec<f32>> {
+    let raw = obj.cast::<PyBytes>()?.as_bytes();
+    if !raw.len().is_multiple_of(4) {
+        return Err(PyValueError::new_err(format!(
+            "expected float32 bytes, got {} bytes",
+            raw.len()
+        )));
+    }
+    Ok(raw
+        .chunks_exact(4)
+        .map(|c| f32::from_ne_bytes([c[0], c[1], c[2], c[3]]))
+        .collect())
 }
 
 /// Locks a wrapper's state (a panic elsewhere never poisons it for good).
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// An error of the crate as a Python `RuntimeError`.
+fn runtime(e: impl std::fmt::Display) -> PyErr {
+    PyRuntimeError::new_err(e.to_string())
 }
 
 /// Checks that a flat action buffer has `expected` values.
@@ -128,10 +144,10 @@ fn check_len(found: usize, expected: usize, what: &str) -> PyResult<()> {
 }
 
 /// The description every world wrapper shares.
-fn describe<'py>(
+fn describe<'py, W: World + ?Sized>(
     py: Python<'py>,
     config: &Config,
-    world: &dyn World,
+    world: &W,
 ) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("env", config.env.name.as_str())?;
@@ -142,11 +158,49 @@ fn describe<'py>(
     Ok(d)
 }
 
-/// The state of one world: the world itself and the generator its episode seeds come from.
+/// One world of the config's kind, as a replay views it (the same world [`make_world`] builds).
+fn make_view(config: &Config) -> Box<dyn ReplayView> {
+    (kind(config.env.name).make)(config)
+}
+
+/// `(scene, control_dt)`: what every episode of the config's world shares, as the replay's JSON
+/// (`dim`, extent, obstacles, vehicle, actuators), and the seconds per control step.
+fn scene_of(config: &Config) -> (String, f32) {
+    let world = make_view(config);
+    (world.scene(config).to_string(), world.control_dt())
+}
+
+/// What a replay draws of `world` now, after a step with `action` (empty after a reset), with
+/// its episode's geometry (JSON, read at the reset): `pos`, `angle`, `quat`, `speed`,
+/// `tilt_deg`, `act`, `fuel` and `target` (`None` where the world has none), `geometry`.
+fn view_dict<'py>(
+    py: Python<'py>,
+    world: &dyn ReplayView,
+    action: &[f32],
+    geometry: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let v = world.sample(action);
+    let d = PyDict::new(py);
+    d.set_item("pos", v.pos.to_vec())?;
+    d.set_item("angle", v.angle)?;
+    d.set_item("quat", v.quat.to_vec())?;
+    d.set_item("speed", v.speed)?;
+    d.set_item("tilt_deg", v.tilt_deg)?;
+    d.set_item("act", v.act.to_vec())?;
+    d.set_item("fuel", v.fuel)?;
+    d.set_item("target", v.target.map(|t| t.to_vec()))?;
+    d.set_item("geometry", geometry)?;
+    Ok(d)
+}
+
+/// The state of one world: the world itself, the generator its episode seeds come from, and
+/// what its view needs (the episode's geometry, the latest action).
 struct OneWorld {
-    world: Box<dyn World>,
+    world: Box<dyn ReplayView>,
     rng: ChaCha8Rng,
     obs: Vec<f32>,
+    geometry: String,
+    action: Vec<f32>,
 }
 
 /// One world, reset and stepped by hand (what `gymnasium.Env` wraps). Episode seeds are drawn
@@ -171,7 +225,7 @@ impl SingleWorld {
         evaluation: bool,
     ) -> PyResult<Self> {
         let config = resolve_config(env, config, config_text, overrides, evaluation)?;
-        let world = make_world(&config);
+        let world = make_view(&config);
         let obs = vec![0.0; world.obs_dim()];
         Ok(SingleWorld {
             config,
@@ -179,8 +233,21 @@ impl SingleWorld {
                 world,
                 rng: ChaCha8Rng::seed_from_u64(rand::random()),
                 obs,
+                geometry: "{}".to_string(),
+                action: Vec::new(),
             }),
         })
+    }
+
+    /// `(scene, control_dt)`: the world's scene JSON and its seconds per control step.
+    fn scene(&self) -> (String, f32) {
+        scene_of(&self.config)
+    }
+
+    /// What a replay draws of the world now (see [`view_dict`]).
+    fn view<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = lock(&self.state);
+        view_dict(py, s.world.as_ref(), &s.action, &s.geometry)
     }
 
     /// The world's name, observation size, action space, reward term names and resolved config.
@@ -200,10 +267,12 @@ impl SingleWorld {
         }
         let episode_seed = s.rng.random::<u64>();
         s.world.reset(episode_seed, &mut s.obs);
+        s.geometry = s.world.episode_geometry().to_string();
+        s.action.clear();
         bytes(py, s.obs.iter().copied())
     }
 
-    /// One step with `action` (a `float32` buffer): `(obs, reward, terminated, truncated,
+    /// One step with `action` (`float32` bytes): `(obs, reward, terminated, truncated,
     /// terms, outcome, success, targets)`, where `obs` and `terms` (the named reward terms) are
     /// `float32` bytes and `outcome` indexes `OUTCOMES` (−1: none).
     #[allow(clippy::type_complexity)]
@@ -221,12 +290,13 @@ impl SingleWorld {
         bool,
         u32,
     )> {
-        let action = floats(py, action)?;
+        let action = floats(action)?;
         let mut guard = lock(&self.state);
         let s = &mut *guard;
         check_len(action.len(), s.world.action_space().width(), "step")?;
         let step = s.world.step(&action, &mut s.obs);
         let k = s.world.reward_terms().len();
+        s.action = action;
         Ok((
             bytes(py, s.obs.iter().copied())?,
             step.reward,
@@ -249,6 +319,21 @@ struct VecWorld {
     num_envs: usize,
     lanes: Option<Arc<Lanes>>,
     env: Mutex<VecEnv>,
+    /// Per world, a copy rebuilt for its view (see [`VecWorld::view`]); `None` until asked.
+    shadows: Mutex<Vec<Option<Shadow>>>,
+    /// Per world, its own stream of episode seeds, once [`VecWorld::reset_each`] asked for
+    /// them (the seeding of Stable-Baselines3's `DummyVecEnv`); `None`: one stream for all.
+    streams: Mutex<Option<Vec<ChaCha8Rng>>>,
+}
+
+/// A copy of one world of a [`VecWorld`] that follows it for its view: reset from the same
+/// episode seed and stepped with the same actions (worlds are deterministic).
+struct Shadow {
+    world: Box<dyn ReplayView>,
+    seed: u64,
+    /// Action values applied since the reset.
+    applied: usize,
+    geometry: String,
 }
 
 impl VecWorld {
@@ -293,7 +378,102 @@ impl VecWorld {
             num_envs,
             lanes,
             env: Mutex::new(env),
+            shadows: Mutex::new((0..num_envs).map(|_| None).collect()),
+            streams: Mutex::new(None),
         })
+    }
+
+    /// Resets every world from its own stream of episode seeds, as one `World` per process
+    /// seeded on its own would be (and as Stable-Baselines3's `DummyVecEnv` seeds its envs):
+    /// world `i`'s stream restarts from `seeds[i]` where given and continues otherwise, and
+    /// from now on each world's later episodes draw their seeds from its stream too. Returns
+    /// the first observations (`num_envs × obs_dim` `float32` bytes).
+    fn reset_each<'py>(
+        &self,
+        py: Python<'py>,
+        seeds: Vec<Option<u64>>,
+    ) -> PyResult<Bound<'py, PyByteArray>> {
+        if seeds.len() != self.num_envs {
+            return Err(PyValueError::new_err(format!(
+                "reset_each: expected {} seeds, got {}",
+                self.num_envs,
+                seeds.len()
+            )));
+        }
+        let mut guard = lock(&self.env);
+        let env = &mut *guard;
+        let mut streams = lock(&self.streams);
+        let streams = streams.get_or_insert_with(|| {
+            (0..self.num_envs)
+                .map(|_| ChaCha8Rng::seed_from_u64(rand::random()))
+                .collect()
+        });
+        for (i, (stream, seed)) in streams.iter_mut().zip(seeds).enumerate() {
+            if let Some(seed) = seed {
+                *stream = ChaCha8Rng::seed_from_u64(seed);
+            }
+            env.reset_world(i, stream.random::<u64>());
+        }
+        lock(&self.shadows).iter_mut().for_each(|s| *s = None);
+        bytes(py, env.obs.iter().copied())
+    }
+
+    /// `(scene, control_dt)`: the world's scene JSON and its seconds per control step.
+    fn scene(&self) -> (String, f32) {
+        scene_of(&self.config)
+    }
+
+    /// What a replay draws of world `index` now (see [`view_dict`]). The vector's worlds keep
+    /// no view, so a copy follows each one asked for: reset from its episode's seed and stepped
+    /// with the actions taken since (as resuming a run rebuilds them), only the new ones when
+    /// it is asked again in the same episode.
+    fn view<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
+        if index >= self.num_envs {
+            return Err(PyValueError::new_err(format!(
+                "view: world {index} of {}",
+                self.num_envs
+            )));
+        }
+        let mut saved = Snapshot::new();
+        lock(&self.env).save_state(&mut saved, "");
+        let seeds = saved.get::<u64>("episode_seeds").map_err(runtime)?;
+        let counts = saved.get::<u64>("episode_action_counts").map_err(runtime)?;
+        let actions = saved.get::<f32>("episode_actions").map_err(runtime)?;
+        let start = counts[..index].iter().sum::<u64>() as usize;
+        let episode = &actions[start..start + counts[index] as usize];
+        let strength = if saved.contains("episode_strengths") {
+            saved.get::<f32>("episode_strengths").map_err(runtime)?[index]
+        } else {
+            1.0
+        };
+        let mut shadows = lock(&self.shadows);
+        let slot = &mut shadows[index];
+        let fresh = match slot {
+            Some(s) => s.seed != seeds[index] || s.applied > episode.len(),
+            None => true,
+        };
+        if fresh {
+            let mut world = make_view(&self.config);
+            world.set_randomize_strength(strength);
+            let mut obs = vec![0.0; world.obs_dim()];
+            world.reset(seeds[index], &mut obs);
+            let geometry = world.episode_geometry().to_string();
+            *slot = Some(Shadow {
+                world,
+                seed: seeds[index],
+                applied: 0,
+                geometry,
+            });
+        }
+        let shadow = slot.as_mut().expect("a shadow was just built");
+        let width = shadow.world.action_space().width();
+        let mut obs = vec![0.0; shadow.world.obs_dim()];
+        for action in episode[shadow.applied..].chunks(width) {
+            shadow.world.step(action, &mut obs);
+        }
+        shadow.applied = episode.len();
+        let last = &episode[episode.len().saturating_sub(width)..];
+        view_dict(py, shadow.world.as_ref(), last, &shadow.geometry)
     }
 
     /// The world's name, observation size, action space, reward term names and resolved config.
@@ -309,10 +489,12 @@ impl VecWorld {
         let env = py.detach(|| self.build(seed));
         let mut guard = lock(&self.env);
         *guard = env;
+        lock(&self.shadows).iter_mut().for_each(|s| *s = None);
+        *lock(&self.streams) = None;
         bytes(py, guard.obs.iter().copied())
     }
 
-    /// Steps every world with its row of `actions` (a `float32` buffer, `num_envs × action
+    /// Steps every world with its row of `actions` (`float32` bytes, `num_envs × action
     /// width`): `(obs, rewards, terminated, truncated, terms, outcomes, success, targets,
     /// final_obs)` as bytes (`float32`, `float32`, `bool`, `bool`, `float32` `num_envs ×
     /// terms`, `int8`, `bool`, `uint32`, `float32`). `final_obs` rows are meaningful where an
@@ -333,7 +515,7 @@ impl VecWorld {
         Bound<'py, PyByteArray>,
         Bound<'py, PyByteArray>,
     )> {
-        let actions = floats(py, actions)?;
+        let actions = floats(actions)?;
         let mut guard = lock(&self.env);
         let env = &mut *guard;
         check_len(
@@ -343,6 +525,14 @@ impl VecWorld {
         )?;
         py.detach(|| env.step(&actions));
         env.take_finished();
+        if let Some(streams) = lock(&self.streams).as_mut() {
+            // The vector reset the ended worlds from its one stream: start them again from theirs.
+            for (i, stream) in streams.iter_mut().enumerate() {
+                if env.done(i) {
+                    env.reset_world(i, stream.random::<u64>());
+                }
+            }
+        }
         let k = env.reward_terms().len();
         let steps = &env.steps;
         let terms = steps.iter().flat_map(|s| s.info.terms[..k].iter().copied());
@@ -418,7 +608,7 @@ impl Policy {
         Ok(d)
     }
 
-    /// Actions for raw observations (a `float32` buffer, `batch × obs_dim`), as the world takes
+    /// Actions for raw observations (`float32` bytes, `batch × obs_dim`), as the world takes
     /// them (`float32` bytes, `batch × action width`, clipped to the action space): the
     /// deterministic ones, or samples.
     fn act<'py>(
@@ -427,7 +617,7 @@ impl Policy {
         obs: &Bound<'py, PyAny>,
         deterministic: bool,
     ) -> PyResult<Bound<'py, PyByteArray>> {
-        let obs = floats(py, obs)?;
+        let obs = floats(obs)?;
         let mut guard = self.prepared(&obs)?;
         let (policy, rng, buf) = &mut *guard;
         let out = policy
@@ -438,7 +628,7 @@ impl Policy {
         bytes(py, actions.into_iter())
     }
 
-    /// `(params, values)` for raw observations (a `float32` buffer, `batch × obs_dim`), as
+    /// `(params, values)` for raw observations (`float32` bytes, `batch × obs_dim`), as
     /// `flightschool act` prints them, as `float32` bytes: per row the action probabilities (or
     /// Gaussian means then stds), and V(s).
     fn distribution<'py>(
@@ -446,7 +636,7 @@ impl Policy {
         py: Python<'py>,
         obs: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyByteArray>, Bound<'py, PyByteArray>)> {
-        let obs = floats(py, obs)?;
+        let obs = floats(obs)?;
         let guard = self.prepared(&obs)?;
         let (policy, _, buf) = &*guard;
         let (params, values) = policy

@@ -4,6 +4,7 @@ env's autoreset against Gymnasium's own `SyncVectorEnv`."""
 
 import json
 import subprocess
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -23,18 +24,23 @@ VARIANTS = [(w, {}) for w in flightschool.WORLDS] + [
 IDS = [w + "".join(f"-{v}" for v in o.values()) for w, o in VARIANTS]
 
 
-@pytest.mark.filterwarnings("ignore:.*Box observation space m.* value is -?infinity")
 @pytest.mark.parametrize("world,overrides", VARIANTS, ids=IDS)
 def test_env_checker(world, overrides):
-    env = flightschool.make(world, **overrides)
-    check_env(env, skip_render_check=True)
-    # The registered id gives the same world, through gymnasium.make's wrappers.
-    if not overrides:
-        registered = gym.make(f"flightschool/{world}-v0")
-        check_env(registered.unwrapped, skip_render_check=True)
-        a, _ = registered.reset(seed=5)
-        b, _ = env.reset(seed=5)
-        assert np.array_equal(a, b)
+    """Gymnasium's `check_env`, its render check included (the env as made, and every declared
+    render mode through the registered id's spec), with every warning it raises an error but
+    the one about the unbounded observation space."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", message=".*Box observation space m.* value is -?infinity")
+        registered = gym.make(f"flightschool/{world}-v0", **overrides)
+        assert registered.unwrapped.spec is not None
+        check_env(registered.unwrapped)
+        # Made directly (no spec: the render check runs on the mode it was made with).
+        warnings.filterwarnings("ignore", message=".*Not able to test alternative render modes")
+        check_env(flightschool.make(world, render_mode="rgb_array", **overrides))
+    a, _ = registered.reset(seed=5)
+    b, _ = flightschool.make(world, **overrides).reset(seed=5)
+    assert np.array_equal(a, b)
 
 
 def test_spaces():
@@ -254,3 +260,43 @@ def test_config_file(tmp_path):
     assert "air_start_fraction = 0.5" in env.config
     vec = flightschool.make("landing2d", num_envs=8, **{"landing2d.reward": "notebook"})
     assert 'reward = "notebook"' in vec.config
+
+
+@pytest.mark.parametrize("world,overrides", VARIANTS, ids=IDS)
+def test_render_follows_the_flight(world, overrides):
+    """`render()` is an RGB image of the world now: it changes as the vehicle flies, and the
+    vectorised env's image of a world is the single env's image of the same episode, across an
+    episode end."""
+    env = flightschool.make(world, render_mode="rgb_array", **overrides)
+    vec = flightschool.make(world, num_envs=1, render_mode="rgb_array", **overrides)
+    assert env.metadata["render_fps"] > 0 and "rgb_array" in env.metadata["render_modes"]
+    with pytest.raises(RuntimeError, match="reset"):
+        env.render()
+    env.reset(seed=2)
+    vec.reset(seed=2)
+    first = env.render()
+    assert first.dtype == np.uint8 and first.ndim == 3 and first.shape[2] == 3
+    assert len(np.unique(first.reshape(-1, 3), axis=0)) > 3, "a scene, not a blank image"
+    assert np.array_equal(vec.render()[0], first)
+    actions = random_actions(env.action_space, STEPS.get(world, 150), np.random.default_rng(2))
+    changed, looked, ended = 0, 0, 0
+    before = first
+    for t, action in enumerate(actions):
+        _, _, terminated, truncated, _ = env.step(action)
+        vec.step(action[None] if np.ndim(action) else np.array([action]))
+        end = terminated or truncated
+        if t % 5 and not end:
+            continue
+        image = env.render()
+        looked += 1
+        changed += int(not np.array_equal(image, before))
+        if end:
+            ended += 1
+            env.reset()  # the vector env reset its world in the same step
+            image = env.render()
+        if t % 20 == 0 or end:
+            assert np.array_equal(vec.render()[0], image), f"vector image at step {t}"
+        before = image
+    assert changed > looked // 2, "the image follows the vehicle"
+    assert ended > 0
+    assert flightschool.make(world, **overrides).render() is None
