@@ -3,6 +3,8 @@
     import flightschool
     env = flightschool.make("landing2d")                    # a gymnasium.Env
     envs = flightschool.make("landing2d", num_envs=8)       # a gymnasium.vector.VectorEnv
+    envs = flightschool.make_sb3_vec_env("landing2d", 8)    # a Stable-Baselines3 VecEnv
+    env = flightschool.make("hover3d", render_mode="rgb_array")   # env.render(): an image
     env = flightschool.make("landing2d", **{"landing2d.reward": "seed"})   # like --set
     policy = flightschool.load_policy("checkpoints/landing2d-ppo-s1/final.safetensors")
     action = policy.act(obs)
@@ -30,9 +32,19 @@ __all__ = [
     "LoadedPolicy",
     "load_policy",
     "make",
+    "make_sb3_vec_env",
     "make_vec",
     "override_strings",
 ]
+
+
+def make_sb3_vec_env(env_id=None, num_envs=8, **kwargs):
+    """`flightschool.sb3.FlightschoolVecEnv(env_id, num_envs, **kwargs)`, a Stable-Baselines3
+    `VecEnv` over the Rust vectorised worlds. Imports Stable-Baselines3 (and torch) only when
+    called: the package itself never needs them."""
+    from .sb3 import FlightschoolVecEnv
+
+    return FlightschoolVecEnv(env_id, num_envs, **kwargs)
 
 
 def _register():
