@@ -363,10 +363,18 @@ fn wrong_types_bad_toml_and_bad_overrides_are_refused() {
         .unwrap();
     assert_one_clear_line(&out, &["ppo.clip", "> 0"]);
     let out = bin()
-        .args(["train", "--quiet", "--env", "mars"])
+        .args(["train", "--quiet", "--set", "env.name=\"mars\""])
         .output()
         .unwrap();
     assert_one_clear_line(&out, &["env.name", "mars"]);
+    // --env is a value enum: clap names the allowed worlds.
+    let out = bin()
+        .args(["train", "--quiet", "--env", "mars"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && !stderr.contains("panicked"), "{stderr}");
+    assert!(stderr.contains("'mars'") && stderr.contains("hover3d, navigate3d"), "{stderr}");
     let out = bin()
         .args(["train", "--quiet", "--config", "no/such/file.toml"])
         .output()
@@ -529,4 +537,190 @@ fn probe_writes_one_row_per_episode_and_refuses_other_worlds() {
         .output()
         .unwrap();
     assert_one_clear_line(&out, &["probe flies the quadrotor worlds", "landing2d"]);
+}
+
+/// `train` with the default run directory, run from `cwd`, with `extra` arguments.
+fn train_default_dir(cwd: &Path, extra: &[&str]) -> Output {
+    bin()
+        .current_dir(cwd)
+        .args(["train", "--quiet", "--total-steps", "2048"])
+        .args(["--set", "train.eval_episodes=2"])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn a_run_is_never_overwritten_without_force() {
+    let cwd = scratch("no-overwrite");
+    // The default directory: the second run takes the next free suffix, as rl-zoo numbers runs.
+    assert_ok(&train_default_dir(&cwd, &[]));
+    let first = cwd.join("checkpoints/landing2d-ppo-s1");
+    let first_metrics = std::fs::read(first.join("metrics.csv")).unwrap();
+    let out = train_default_dir(&cwd, &["--set", "ppo.ent_coef=0.0"]);
+    assert_ok(&out);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("landing2d-ppo-s1_1"));
+    assert!(cwd
+        .join("checkpoints/landing2d-ppo-s1_1/final.safetensors")
+        .exists());
+    assert_eq!(
+        std::fs::read(first.join("metrics.csv")).unwrap(),
+        first_metrics
+    );
+    assert_ok(&train_default_dir(&cwd, &[]));
+    assert!(cwd
+        .join("checkpoints/landing2d-ppo-s1_2/final.safetensors")
+        .exists());
+    // An explicit --run-dir that holds a run: refused, and left as it was.
+    let out = train_default_dir(&cwd, &["--run-dir", "checkpoints/landing2d-ppo-s1"]);
+    assert_one_clear_line(
+        &out,
+        &[
+            "landing2d-ppo-s1",
+            "already holds a run",
+            "--resume",
+            "--force",
+        ],
+    );
+    assert_eq!(
+        std::fs::read(first.join("metrics.csv")).unwrap(),
+        first_metrics
+    );
+    // --force overwrites it on purpose: a fresh run, old TensorBoard files gone.
+    let old_events = event_files(&first);
+    assert_eq!(old_events.len(), 1);
+    let out = train_default_dir(
+        &cwd,
+        &[
+            "--run-dir",
+            "checkpoints/landing2d-ppo-s1",
+            "--force",
+            "--seed",
+            "2",
+        ],
+    );
+    assert_ok(&out);
+    let config = std::fs::read_to_string(first.join("config.toml")).unwrap();
+    assert!(config.contains("seed = 2"), "{config}");
+    let new_events = event_files(&first);
+    assert_eq!(new_events.len(), 1);
+    assert_ne!(new_events, old_events);
+}
+
+/// The TensorBoard event files in `dir`.
+fn event_files(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("events.out.tfevents."))
+        .collect();
+    names.sort();
+    names
+}
+
+#[test]
+fn progress_goes_to_a_log_as_plain_lines_with_whole_rates() {
+    let dir = scratch("progress");
+    // stderr is a pipe here, not a terminal: plain lines every train.progress_every_s.
+    let out = bin()
+        .args(["train", "--total-steps", "40960", "--run-dir"])
+        .arg(&dir)
+        .args(["--set", "train.progress_every_s=0.05"])
+        .args(["--set", "train.eval_episodes=2"])
+        .output()
+        .unwrap();
+    assert_ok(&out);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<&str> = stderr.lines().filter(|l| l.contains(" steps/s")).collect();
+    assert!(lines.len() >= 3, "{stderr}");
+    for line in &lines {
+        // `[    1s] 4,096/40,960 steps (10%)  3,512 steps/s  ETA 9s  return … success …%`
+        let rate = line
+            .split("  ")
+            .find(|part| part.ends_with(" steps/s"))
+            .unwrap_or_else(|| panic!("no rate in {line}"));
+        let digits = rate.trim_end_matches(" steps/s").replace(',', "");
+        assert!(digits.parse::<u64>().is_ok(), "not a whole number: {line}");
+        assert!(
+            line.contains("/40,960 steps") && line.contains("success "),
+            "{line}"
+        );
+    }
+    assert!(lines[..lines.len() - 1].iter().all(|l| l.contains("ETA ")));
+    assert!(lines.last().unwrap().contains("done"), "{stderr}");
+    // --quiet prints none.
+    let quiet = scratch("progress-quiet");
+    let out = bin()
+        .args(["train", "--quiet", "--total-steps", "4096", "--run-dir"])
+        .arg(&quiet)
+        .args(["--set", "train.progress_every_s=0.01"])
+        .output()
+        .unwrap();
+    assert_ok(&out);
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("steps/s"));
+}
+
+#[test]
+fn the_cli_lists_its_choices_completes_and_shows_the_config() {
+    let out = bin().args(["train", "--help"]).output().unwrap();
+    assert_ok(&out);
+    let help = String::from_utf8_lossy(&out.stdout);
+    for name in [
+        "landing2d",
+        "waypoints3d",
+        "ppo",
+        "sac",
+        "td3",
+        "mc",
+        "Examples:",
+    ] {
+        assert!(help.contains(name), "`{name}` missing from train --help");
+    }
+    let out = bin().args(["train", "--algo", "dqn"]).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("possible values"),
+        "{stderr}"
+    );
+    for shell in ["bash", "zsh", "fish"] {
+        let out = bin().args(["completions", shell]).output().unwrap();
+        assert_ok(&out);
+        let script = String::from_utf8_lossy(&out.stdout);
+        assert!(script.contains("flightschool") && script.contains("robustness"));
+    }
+    // config --show prints every key, resolved, and reads back as the same config.
+    let out = bin()
+        .args([
+            "config",
+            "--show",
+            "--env",
+            "hover3d",
+            "--set",
+            "train.seed=7",
+        ])
+        .output()
+        .unwrap();
+    assert_ok(&out);
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let config = flightschool::config::Config::from_toml_str(&text, "config --show", &[]).unwrap();
+    assert_eq!(config.train.seed, 7);
+    assert_eq!(config.env.name.as_str(), "hover3d");
+    assert!(
+        text.contains("progress_every_s") && text.contains("[ppo]"),
+        "{text}"
+    );
+    let dir = scratch("config-show");
+    std::fs::write(dir.join("shown.toml"), &text).unwrap();
+    let again = bin()
+        .args(["config", "--show", "--config"])
+        .arg(dir.join("shown.toml"))
+        .output()
+        .unwrap();
+    assert_ok(&again);
+    assert_eq!(String::from_utf8_lossy(&again.stdout), text);
+    let out = bin()
+        .args(["config", "--show", "--set", "train.nope=1"])
+        .output()
+        .unwrap();
+    assert_one_clear_line(&out, &["train.nope"]);
 }

@@ -4,6 +4,7 @@
 
 pub mod act;
 pub mod bench;
+pub mod config_show;
 pub mod eval;
 pub mod export;
 pub mod inspect;
@@ -13,3 +14,4 @@ pub mod robustness;
 pub mod rollout;
 pub mod sweep;
 pub mod train;
+pub mod values;

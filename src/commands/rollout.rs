@@ -10,8 +10,8 @@ pub struct RolloutArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// World (shorthand for --set env.name=...).
-    #[arg(long)]
-    pub env: Option<String>,
+    #[arg(long, value_enum)]
+    pub env: Option<crate::config::EnvName>,
     /// Override a config value: section.key=value (repeatable).
     #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
     pub set: Vec<String>,
@@ -29,8 +29,8 @@ pub struct RolloutArgs {
 /// Runs `rollout` (prints one JSON object: the reset observations and every step).
 pub fn run(args: RolloutArgs) -> Result<()> {
     let mut overrides = args.set.clone();
-    if let Some(v) = &args.env {
-        overrides.push(format!("env.name=\"{v}\""));
+    if let Some(v) = args.env {
+        overrides.push(format!("env.name=\"{}\"", v.as_str()));
     }
     let config = crate::memory::load_config(args.config.as_deref(), &overrides)?;
     let n = args.num_envs.max(1);

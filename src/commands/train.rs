@@ -1,5 +1,6 @@
 //! `flightschool train`: trains a run (or resumes one) and prints where it went.
 
+use crate::config::{AlgoName, EnvName};
 use crate::run_dir::{default_run_dir, resolve_run_dir};
 use crate::train::state::STATE_FILE;
 use crate::train::{train, TrainOptions};
@@ -17,11 +18,11 @@ pub struct TrainArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// World (shorthand for --set env.name=...).
-    #[arg(long)]
-    pub env: Option<String>,
+    #[arg(long, value_enum)]
+    pub env: Option<EnvName>,
     /// Algorithm (shorthand for --set train.algo=...).
-    #[arg(long)]
-    pub algo: Option<String>,
+    #[arg(long, value_enum)]
+    pub algo: Option<AlgoName>,
     /// Seed (shorthand for --set train.seed=...).
     #[arg(long)]
     pub seed: Option<u64>,
@@ -57,11 +58,11 @@ impl TrainArgs {
     /// The `--set` list with the shorthand flags folded in (shorthands win).
     pub fn overrides(&self) -> Vec<String> {
         let mut out = self.set.clone();
-        if let Some(v) = &self.env {
-            out.push(format!("env.name=\"{v}\""));
+        if let Some(v) = self.env {
+            out.push(format!("env.name=\"{}\"", v.as_str()));
         }
-        if let Some(v) = &self.algo {
-            out.push(format!("train.algo=\"{v}\""));
+        if let Some(v) = self.algo {
+            out.push(format!("train.algo=\"{}\"", v.as_str()));
         }
         if let Some(v) = self.seed {
             out.push(format!("train.seed={v}"));
