@@ -90,7 +90,7 @@ class FlightschoolVecEnv(VecEnv):
 
     def step_async(self, actions: np.ndarray) -> None:
         """Keeps the actions (`num_envs` of them) for `step_wait`."""
-        a = np.ascontiguousarray(actions, dtype=np.float32)
+        a = np.asarray(actions, dtype=np.float32)
         if a.size != self.num_envs * self._spec.action_width:
             raise ValueError(f"actions of shape {np.shape(actions)}: expected {self.num_envs} × "
                              f"{self._spec.action_width} values")
@@ -98,34 +98,20 @@ class FlightschoolVecEnv(VecEnv):
 
     def step_wait(self):
         """Steps every world in one call into Rust: `(obs, rewards, dones, infos)`."""
-        raw = self._vec.step(self._actions)
+        obs, rewards, dones, terms, ended = self._vec.step_ends(self._actions)
         n = self.num_envs
-        obs = _f32(raw[0], n, -1)
-        rewards = np.frombuffer(raw[1], dtype=np.float32)
-        terminated = np.frombuffer(raw[2], dtype=np.bool_)
-        truncated = np.frombuffer(raw[3], dtype=np.bool_)
-        dones = terminated | truncated
+        obs = np.frombuffer(obs, dtype=np.float32).reshape(n, -1)
         if self._with_terms:
-            terms = _f32(raw[4], n, len(self.reward_terms)).tolist()
-            infos = [{"reward_terms": dict(zip(self.reward_terms, t))} for t in terms]
-            for info in infos:
-                info["TimeLimit.truncated"] = False
+            terms = np.frombuffer(terms, dtype=np.float32).reshape(n, -1).tolist()
+            infos = [{"reward_terms": dict(zip(self.reward_terms, t)),
+                      "TimeLimit.truncated": False} for t in terms]
         else:
             infos = [{"TimeLimit.truncated": False} for _ in range(n)]
-        if dones.any():
-            final_obs = _f32(raw[8], n, -1)
-            outcomes = np.frombuffer(raw[5], dtype=np.int8)
-            success = np.frombuffer(raw[6], dtype=np.bool_)
-            targets = np.frombuffer(raw[7], dtype=np.uint32)
-            for i in np.flatnonzero(dones).tolist():
-                infos[i].update(
-                    outcome=_outcome(int(outcomes[i])),
-                    success=bool(success[i]),
-                    targets=int(targets[i]),
-                    terminal_observation=final_obs[i],
-                )
-                infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-        return obs, rewards, dones, infos
+        for i, time_limit, last, outcome, success, targets in ended:
+            infos[i].update(outcome=_outcome(outcome), success=success, targets=targets,
+                            terminal_observation=np.frombuffer(last, dtype=np.float32))
+            infos[i]["TimeLimit.truncated"] = time_limit
+        return obs, np.frombuffer(rewards, dtype=np.float32), np.frombuffer(dones, np.bool_), infos
 
     def close(self) -> None:
         """Nothing to release: the worlds go with the adapter."""

@@ -341,6 +341,34 @@ impl VecWorld {
     fn build(&self, seed: u64) -> VecEnv {
         VecEnv::from_config(&self.config, self.num_envs, seed, self.lanes.clone())
     }
+
+    /// Steps every world with its row of `actions` (`float32` bytes), resets the ended ones
+    /// (from their own streams after [`VecWorld::reset_each`]) and hands back the vector.
+    fn advance(
+        &self,
+        py: Python<'_>,
+        actions: &Bound<'_, PyAny>,
+    ) -> PyResult<MutexGuard<'_, VecEnv>> {
+        let actions = floats(actions)?;
+        let mut guard = lock(&self.env);
+        let env = &mut *guard;
+        check_len(
+            actions.len(),
+            self.num_envs * env.action_space().width(),
+            "step",
+        )?;
+        py.detach(|| env.step(&actions));
+        env.take_finished();
+        if let Some(streams) = lock(&self.streams).as_mut() {
+            // The vector reset the ended worlds from its one stream: start them again from theirs.
+            for (i, stream) in streams.iter_mut().enumerate() {
+                if env.done(i) {
+                    env.reset_world(i, stream.random::<u64>());
+                }
+            }
+        }
+        Ok(guard)
+    }
 }
 
 #[pymethods]
@@ -515,24 +543,8 @@ impl VecWorld {
         Bound<'py, PyByteArray>,
         Bound<'py, PyByteArray>,
     )> {
-        let actions = floats(actions)?;
-        let mut guard = lock(&self.env);
-        let env = &mut *guard;
-        check_len(
-            actions.len(),
-            self.num_envs * env.action_space().width(),
-            "step",
-        )?;
-        py.detach(|| env.step(&actions));
-        env.take_finished();
-        if let Some(streams) = lock(&self.streams).as_mut() {
-            // The vector reset the ended worlds from its one stream: start them again from theirs.
-            for (i, stream) in streams.iter_mut().enumerate() {
-                if env.done(i) {
-                    env.reset_world(i, stream.random::<u64>());
-                }
-            }
-        }
+        let guard = self.advance(py, actions)?;
+        let env = &*guard;
         let k = env.reward_terms().len();
         let steps = &env.steps;
         let terms = steps.iter().flat_map(|s| s.info.terms[..k].iter().copied());
@@ -547,6 +559,52 @@ impl VecWorld {
             bytes(py, steps.iter().map(|s| s.info.success))?,
             bytes(py, steps.iter().map(|s| s.info.targets))?,
             bytes(py, env.final_obs.iter().copied())?,
+        ))
+    }
+
+    /// Steps as [`VecWorld::step`] does and returns what Stable-Baselines3's `VecEnv` reads,
+    /// shaped for the usual step where no episode ended: `(obs, rewards, dones, terms, ended)`,
+    /// the first four as bytes (`float32`, `float32`, `bool`, `float32` `num_envs × terms`),
+    /// `ended` one `(world, time_limit, final_obs, outcome, success, targets)` per world whose
+    /// episode ended (`time_limit`: truncated and not terminated; `final_obs` as `float32`
+    /// bytes; `outcome` indexes `OUTCOMES`, −1: none).
+    #[allow(clippy::type_complexity)]
+    fn step_ends<'py>(
+        &self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+    ) -> PyResult<(
+        Bound<'py, PyByteArray>,
+        Bound<'py, PyByteArray>,
+        Bound<'py, PyByteArray>,
+        Bound<'py, PyByteArray>,
+        Vec<(usize, bool, Bound<'py, PyByteArray>, i8, bool, u32)>,
+    )> {
+        let guard = self.advance(py, actions)?;
+        let env = &*guard;
+        let (d, k) = (env.obs_dim(), env.reward_terms().len());
+        let steps = &env.steps;
+        let mut ended = Vec::new();
+        for (i, s) in steps.iter().enumerate() {
+            if s.terminated || s.truncated {
+                let last = env.final_obs[i * d..(i + 1) * d].iter().copied();
+                ended.push((
+                    i,
+                    s.truncated && !s.terminated,
+                    bytes(py, last)?,
+                    outcome_code(s.info.outcome),
+                    s.info.success,
+                    s.info.targets,
+                ));
+            }
+        }
+        let terms = steps.iter().flat_map(|s| s.info.terms[..k].iter().copied());
+        Ok((
+            bytes(py, env.obs.iter().copied())?,
+            bytes(py, steps.iter().map(|s| s.reward))?,
+            bytes(py, steps.iter().map(|s| s.terminated || s.truncated))?,
+            bytes(py, terms.collect::<Vec<f32>>().into_iter())?,
+            ended,
         ))
     }
 }
