@@ -35,7 +35,7 @@ pub mod memory;
 pub mod metrics;
 pub mod parallel;
 pub mod policy;
-pub(crate) mod progress;
+pub mod progress;
 pub mod robustness;
 pub(crate) mod run_dir;
 pub mod snapshot;
