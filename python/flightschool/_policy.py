@@ -63,7 +63,8 @@ class LoadedPolicy:
     def act(self, obs, deterministic: bool = True):
         """Actions for raw observations (see the class description)."""
         batch, single = self._batch(obs)
-        actions = np.frombuffer(self._policy.act(batch.tobytes(), bool(deterministic)), dtype=np.float32)
+        raw = self._policy.act(batch.tobytes(), bool(deterministic))
+        actions = np.frombuffer(raw, dtype=np.float32)
         actions = actions.reshape(len(batch), -1)
         if self._kind == "multi_binary":
             actions = actions.astype(np.int8)

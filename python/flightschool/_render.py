@@ -216,7 +216,8 @@ class Renderer:
 
         def body(points):
             pts = np.asarray(points, float)
-            return np.stack([x + c * pts[:, 0] - s * pts[:, 1], y + s * pts[:, 0] + c * pts[:, 1]], 1)
+            u, v = pts[:, 0], pts[:, 1]
+            return np.stack([x + c * u - s * v, y + s * u + c * v], 1)
 
         def flame(u, v, length, half):
             if length > 1e-3:
