@@ -24,7 +24,9 @@ use std::time::Instant;
 pub mod state;
 use state::{LoopState, RunParts, STATE_FILE};
 
-pub use crate::run_dir::{default_run_dir, prepare_run_dir, Fault, TrainOptions, TrainReport};
+pub use crate::run_dir::{
+    default_run_dir, holds_run, prepare_run_dir, resolve_run_dir, Fault, TrainOptions, TrainReport,
+};
 
 /// Builds the seeded policy and vectorised world of a run; the worlds step, and the gradients
 /// are computed, on `train.threads` threads.
