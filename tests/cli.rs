@@ -373,8 +373,14 @@ fn wrong_types_bad_toml_and_bad_overrides_are_refused() {
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && !stderr.contains("panicked"), "{stderr}");
-    assert!(stderr.contains("'mars'") && stderr.contains("hover3d, navigate3d"), "{stderr}");
+    assert!(
+        !out.status.success() && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("'mars'") && stderr.contains("hover3d, navigate3d"),
+        "{stderr}"
+    );
     let out = bin()
         .args(["train", "--quiet", "--config", "no/such/file.toml"])
         .output()
