@@ -1,14 +1,15 @@
 //! The committed zoo (`zoo/`): every shipped training config has its final policy there, each
-//! loads with this build, and each still meets the figure `zoo/index.toml` records for it on a
-//! quick held-out evaluation — so a change to the checkpoint format, a world or a policy cannot
-//! break them silently.
+//! loads with this build, and each still meets the figure `zoo/index.toml` records for it on
+//! the same 200 held-out episodes (about a second a policy), clearly above a random policy's
+//! score — so a change to the checkpoint format, a world or a policy cannot break them
+//! silently.
 
 use flightschool::checkpoint::{load_policy, peek_format, TABLE_FORMAT};
-use flightschool::eval::{evaluate, EvalOptions, EvalReport};
+use flightschool::eval::{evaluate, run_random_episodes, summarise, EvalOptions, EvalReport};
 use std::path::{Path, PathBuf};
 
-/// Held-out episodes of the quick evaluation (two rounds of the 16 evaluation worlds; the figures were measured on 200).
-const QUICK_EPISODES: usize = 32;
+/// Held-out episodes of the check: the figure's own (`eval FILE --episodes 200 --seed 0`).
+const EPISODES: usize = 200;
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -45,22 +46,28 @@ fn shipped_configs() -> Vec<String> {
     names
 }
 
-/// The quick held-out evaluation of the checkpoint at `path` (a network or a Q-table).
-fn quick_eval(path: &Path) -> EvalReport {
+/// The held-out evaluation of the checkpoint at `path` (a network or a Q-table), and a
+/// uniformly random policy's on the same episodes of the same world.
+fn evaluate_with_random(path: &Path) -> (EvalReport, EvalReport) {
     let opts = EvalOptions {
-        episodes: QUICK_EPISODES,
+        episodes: EPISODES,
         seed: 0,
         ..EvalOptions::default()
     }
     .on_threads(2)
     .unwrap();
-    if peek_format(path).unwrap().as_deref() == Some(TABLE_FORMAT) {
+    let (report, config) = if peek_format(path).unwrap().as_deref() == Some(TABLE_FORMAT) {
         let (table, config) = flightschool::tabular::mc::load_table(path).unwrap();
-        flightschool::tabular::mc::evaluate_table(&table, &config, &opts)
+        (
+            flightschool::tabular::mc::evaluate_table(&table, &config, &opts),
+            config,
+        )
     } else {
         let (mut policy, config, _) = load_policy(path).unwrap();
-        evaluate(&mut policy, &config, &opts).unwrap()
-    }
+        (evaluate(&mut policy, &config, &opts).unwrap(), config)
+    };
+    let random = summarise(&run_random_episodes(&config, &opts).unwrap(), &opts);
+    (report, random)
 }
 
 #[test]
@@ -90,33 +97,26 @@ fn every_shipped_config_has_a_small_zoo_policy() {
 fn every_zoo_policy_loads_and_meets_its_figure() {
     let mut failures = Vec::new();
     for e in index().policy {
-        let report = quick_eval(&root().join("zoo").join(&e.file));
-        let (got, floor) = match e.measure.as_str() {
-            // Three binomial standard deviations of a 32-episode rate, and a little more.
-            "success" => {
-                let p = e.figure;
-                let sd = (p * (1.0 - p) / QUICK_EPISODES as f64).sqrt();
-                (report.success_rate, p - 3.0 * sd - 0.03)
-            }
-            // Targets per episode: 15% of the figure, or three Poisson standard deviations of a
-            // 32-episode mean where that is wider (the Monte Carlo table's 0.35 per episode).
-            "targets" => {
-                let sd = (e.figure / QUICK_EPISODES as f64).sqrt();
-                (
-                    report.mean_targets,
-                    e.figure - (0.15 * e.figure).max(3.0 * sd),
-                )
-            }
+        let (report, random) = evaluate_with_random(&root().join("zoo").join(&e.file));
+        // The same episodes as the figure: on this build the same number; the margin is for
+        // another CPU, whose float rounding may turn an episode or two.
+        let (got, floor, random) = match e.measure.as_str() {
+            "success" => (report.success_rate, e.figure - 0.03, random.success_rate),
+            "targets" => (
+                report.mean_targets,
+                e.figure - (0.05 * e.figure).max(0.05),
+                random.mean_targets,
+            ),
             other => panic!("{}: unknown measure {other}", e.file),
         };
         println!(
-            "{}: {} {got:.3} (figure {:.3})",
+            "{}: {} {got:.3} (figure {:.3}, random {random:.3})",
             e.file, e.measure, e.figure
         );
-        if got < floor {
+        if got < floor || floor <= random {
             failures.push(format!(
-                "{}: {} {got:.3} on {QUICK_EPISODES} held-out episodes, below {floor:.3} \
-                 (its figure is {:.3})",
+                "{}: {} {got:.3} on {EPISODES} held-out episodes; it must reach {floor:.3} (its \
+                 figure is {:.3}), and that must beat the random policy's {random:.3}",
                 e.file, e.measure, e.figure
             ));
         }
