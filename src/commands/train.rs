@@ -1,6 +1,6 @@
 //! `flightschool train`: trains a run (or resumes one) and prints where it went.
 
-use crate::config::{AlgoName, EnvName};
+use crate::commands::config_show::ConfigFlags;
 use crate::run_dir::{default_run_dir, resolve_run_dir};
 use crate::train::state::STATE_FILE;
 use crate::train::{train, TrainOptions};
@@ -14,15 +14,9 @@ use std::sync::Arc;
 #[allow(rustdoc::invalid_html_tags)]
 #[derive(Debug, clap::Args)]
 pub struct TrainArgs {
-    /// Config file (TOML); default: the embedded landing2d PPO config.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// World (shorthand for --set env.name=...).
-    #[arg(long, value_enum)]
-    pub env: Option<EnvName>,
-    /// Algorithm (shorthand for --set train.algo=...).
-    #[arg(long, value_enum)]
-    pub algo: Option<AlgoName>,
+    /// Which config (`--config`, `--env`, `--algo`, `--set`).
+    #[command(flatten)]
+    pub flags: ConfigFlags,
     /// Seed (shorthand for --set train.seed=...).
     #[arg(long)]
     pub seed: Option<u64>,
@@ -32,9 +26,6 @@ pub struct TrainArgs {
     /// Run directory (default checkpoints/<env>-<algo>-s<seed>).
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
-    /// Override a config value: section.key=value (repeatable).
-    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
-    pub set: Vec<String>,
     /// Continue the run in RUN_DIR exactly where its saved training state (state.safetensors)
     /// left it, with the run's own config.toml; a run killed before its first state starts
     /// again from step 0. Takes no other config flags.
@@ -57,13 +48,7 @@ pub struct TrainArgs {
 impl TrainArgs {
     /// The `--set` list with the shorthand flags folded in (shorthands win).
     pub fn overrides(&self) -> Vec<String> {
-        let mut out = self.set.clone();
-        if let Some(v) = self.env {
-            out.push(format!("env.name=\"{}\"", v.as_str()));
-        }
-        if let Some(v) = self.algo {
-            out.push(format!("train.algo=\"{}\"", v.as_str()));
-        }
+        let mut out = self.flags.overrides();
         if let Some(v) = self.seed {
             out.push(format!("train.seed={v}"));
         }
@@ -112,7 +97,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
             )
         }
         None => (
-            crate::memory::load_config(args.config.as_deref(), &args.overrides())?,
+            crate::memory::load_config(args.flags.config.as_deref(), &args.overrides())?,
             args.run_dir.clone(),
         ),
     };
