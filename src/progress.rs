@@ -152,12 +152,14 @@ impl Progress {
 
     /// Adds `n` to the count.
     pub fn inc(&self, n: u64) {
-        let pos = match (&self.bar, self.lines()) {
-            (Some(bar), _) => bar.position() + n,
-            (None, Some(l)) => l.pos + n,
-            (None, None) => return,
+        let pos = match &self.bar {
+            Some(bar) => bar.position(),
+            None => match self.lines() {
+                Some(l) => l.pos,
+                None => return,
+            },
         };
-        self.set_position(pos);
+        self.set_position(pos + n);
     }
 
     /// Sets what follows the count (mean return, success rate, the condition flown).

@@ -13,7 +13,7 @@
 //! the last batch.
 
 use super::fused_optim::{adam_update, AdamStep};
-use super::off_policy::losses::{self, squash, ActorGrads, CriticGrads};
+use super::off_policy::losses::{self, squash, ActorGrads};
 use super::off_policy::nets::FlatNet;
 use super::off_policy::replay::Batch;
 use super::off_policy::{collect_and_learn, plain, ActorStats, OffPolicy, OffPolicyLearner};
@@ -212,24 +212,17 @@ impl OffPolicyLearner for Sac {
         let eps = OffPolicy::normal(rng, b.batch.size * b.act_dim);
         let gamma = self.cfg.gamma;
         let (halves, ranges) = b.halves();
-        let w = b.act_dim;
-        let (actor, fused) = (&self.actor, b.fused);
-        let targets = [&b.critic_targets[0], &b.critic_targets[1]];
-        let critics = [&b.critics[0], &b.critics[1]];
-        // The batch's two halves side by side, merged in a fixed order: the same numbers on
-        // one lane or two.
-        let [g1, g2] = losses::both(lanes, |k| -> Result<CriticGrads> {
+        let (w, actor, fused) = (b.act_dim, &self.actor, b.fused);
+        b.update_critics(&halves, &ranges, lanes, |k, targets| {
             let (half, eps) = (&halves[k], OffPolicy::rows_of(&eps, w, &ranges[k]));
             if fused {
-                let y = losses::sac_targets(actor, targets, half, &eps, alpha, gamma);
-                Ok(losses::critic_grads(critics, half, &y))
+                Ok(losses::sac_targets(
+                    actor, targets, half, &eps, alpha, gamma,
+                ))
             } else {
-                let y = plain::sac_targets(actor, targets, half, &eps, alpha, gamma)?;
-                plain::critic_grads(critics, half, &y)
+                plain::sac_targets(actor, targets, half, &eps, alpha, gamma)
             }
-        });
-        let g = CriticGrads::merge([g1?, g2?], [ranges[0].len(), ranges[1].len()]);
-        b.step_critics(g, lanes);
+        })?;
         if b.critic_updates
             .is_multiple_of(self.cfg.policy_delay as u64)
             && b.actor_trains()

@@ -4,7 +4,7 @@
 //! of their targets' values at a smoothed target action, and the actor and every target network
 //! updated once per `policy_delay` critic updates.
 
-use super::off_policy::losses::{self, ActorGrads, CriticGrads};
+use super::off_policy::losses::{self, ActorGrads};
 use super::off_policy::nets::FlatNet;
 use super::off_policy::{collect_and_learn, plain, ActorStats, OffPolicy, OffPolicyLearner};
 use super::{Algorithm, Update};
@@ -80,24 +80,15 @@ impl OffPolicyLearner for Td3 {
             .collect();
         let gamma = self.cfg.gamma;
         let (halves, ranges) = b.halves();
-        let w = b.act_dim;
-        let (actor_t, fused) = (&self.actor_target, b.fused);
-        let targets = [&b.critic_targets[0], &b.critic_targets[1]];
-        let critics = [&b.critics[0], &b.critics[1]];
-        // The batch's two halves side by side, merged in a fixed order: the same numbers on
-        // one lane or two.
-        let [g1, g2] = losses::both(lanes, |k| -> Result<CriticGrads> {
+        let (w, actor_t, fused) = (b.act_dim, &self.actor_target, b.fused);
+        b.update_critics(&halves, &ranges, lanes, |k, targets| {
             let (half, noise) = (&halves[k], OffPolicy::rows_of(&noise, w, &ranges[k]));
             if fused {
-                let y = losses::td3_targets(actor_t, targets, half, &noise, gamma);
-                Ok(losses::critic_grads(critics, half, &y))
+                Ok(losses::td3_targets(actor_t, targets, half, &noise, gamma))
             } else {
-                let y = plain::td3_targets(actor_t, targets, half, &noise, gamma)?;
-                plain::critic_grads(critics, half, &y)
+                plain::td3_targets(actor_t, targets, half, &noise, gamma)
             }
-        });
-        let g = CriticGrads::merge([g1?, g2?], [ranges[0].len(), ranges[1].len()]);
-        b.step_critics(g, lanes);
+        })?;
         if !b
             .critic_updates
             .is_multiple_of(self.cfg.policy_delay as u64)

@@ -132,12 +132,13 @@ impl<'a> Run<'a> {
         let total = config.train.total_steps;
         let bar = Progress::detect(total, "steps", opts.progress, config.train.progress_every_s);
         bar.start_at(lp.env_steps.min(total));
-        let events = match config.train.tensorboard {
-            true => Some(EventWriter::create(
+        let events = if config.train.tensorboard {
+            Some(EventWriter::create(
                 &run_dir,
                 resuming.then_some(lp.env_steps),
-            )?),
-            false => None,
+            )?)
+        } else {
+            None
         };
         // The plain reference path's optimiser (candle-optimisers) keeps its moments private, so
         // only the fused path saves a training state.

@@ -244,6 +244,33 @@ impl OffPolicy {
         )
     }
 
+    /// One critic update on the batch's `halves` (rows `ranges`): each half's Bellman targets
+    /// from `targets_of(k, target critics)`, the twin critics' gradients of both halves side by
+    /// side on `lanes` (fused or plain), merged in a fixed order — the same numbers on one lane
+    /// or two — then one Adam step ([`OffPolicy::step_critics`]).
+    pub fn update_critics(
+        &mut self,
+        halves: &[Batch; 2],
+        ranges: &[Range<usize>; 2],
+        lanes: &Lanes,
+        targets_of: impl Fn(usize, [&FlatNet; 2]) -> candle_core::Result<Vec<f32>> + Sync,
+    ) -> candle_core::Result<()> {
+        let fused = self.fused;
+        let targets = [&self.critic_targets[0], &self.critic_targets[1]];
+        let critics = [&self.critics[0], &self.critics[1]];
+        let [g1, g2] = losses::both(lanes, |k| -> candle_core::Result<CriticGrads> {
+            let (half, y) = (&halves[k], targets_of(k, targets)?);
+            if fused {
+                Ok(losses::critic_grads(critics, half, &y))
+            } else {
+                plain::critic_grads(critics, half, &y)
+            }
+        });
+        let g = CriticGrads::merge([g1?, g2?], [ranges[0].len(), ranges[1].len()]);
+        self.step_critics(g, lanes);
+        Ok(())
+    }
+
     /// One Adam step of both critics on `g`, with its statistics.
     pub fn step_critics(&mut self, g: CriticGrads, lanes: &Lanes) {
         let lr = self.keys.critic_lr;
