@@ -378,3 +378,29 @@ fn same_seed_same_trajectory() {
     assert_eq!(run(5), run(5));
     assert_ne!(run(5), run(6));
 }
+
+#[test]
+fn the_smoothness_penalties_charge_the_change_of_action_and_the_body_rates() {
+    let mut cfg = Quad3dConfig::default();
+    cfg.reward.action_rate = 0.5;
+    cfg.reward.angular_velocity = 0.25;
+    let mut w = hover3d(&cfg);
+    let term = |name: &str| REWARD_TERMS.iter().position(|t| *t == name).unwrap();
+    let (rate, spin) = (term("action_rate"), term("angular_velocity"));
+    let mut obs = vec![0.0; w.obs_dim()];
+    w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
+    // The first action is charged against zero, the next against the first.
+    let s = w.step(&[0.2, 0.0, 0.0, 0.0], &mut obs);
+    assert!((s.info.terms[rate] + 0.5 * 0.04).abs() < 1e-6);
+    let s = w.step(&[0.2, 0.1, 0.0, -0.1], &mut obs);
+    assert!((s.info.terms[rate] + 0.5 * 0.02).abs() < 1e-6);
+    // The body rates of the observation (after the step) are what the penalty charges.
+    let omega = Vector::new(obs[15], obs[16], obs[17]);
+    assert!(omega.length() > 1e-3, "the uneven thrust turned the body");
+    assert!((s.info.terms[spin] + 0.25 * omega.length_squared()).abs() < 1e-6);
+    // Off by default: the paper's reward.
+    let mut w = hover3d(&Quad3dConfig::default());
+    w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
+    let s = w.step(&[0.2, 0.1, 0.0, -0.1], &mut obs);
+    assert_eq!((s.info.terms[rate], s.info.terms[spin]), (0.0, 0.0));
+}

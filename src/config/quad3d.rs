@@ -133,9 +133,13 @@ impl ActionMapKind {
 /// `clearance` = 1 when the nearest obstacle is ≥ `clearance_distance` away (1 without obstacles),
 /// `control` = 1 when |roll| and |pitch| are both ≤ `control_tilt_deg`, and
 /// `precision` = exp(−‖e‖²/precision_scale²) (not in the paper; weight 0 gives the paper's reward),
-/// and `stage` = the number of waypoints already passed (missions only; not in the paper), which
+/// `stage` = the number of waypoints already passed (missions only; not in the paper), which
 /// keeps the reward from dropping when the goal moves on (without it PPO learns to hover just
-/// outside the first waypoint's switch radius).
+/// outside the first waypoint's switch radius), and two penalties that are not in the paper
+/// and are off by default: `action_rate` = −‖a_t − a_{t−1}‖², the action-smoothness
+/// regulariser of SimpleFlight ("What Matters in Learning a Zero-Shot Sim-to-Real RL Policy for
+/// Quadrotor Control"), and `angular_velocity` = −‖ω‖² (body rates, rad/s), as in the reward of
+/// "Learning to Fly in Seconds".
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Quad3dReward {
@@ -155,6 +159,11 @@ pub struct Quad3dReward {
     pub precision_scale: f32,
     /// Weight of the stage term (per step, per waypoint passed).
     pub stage: f32,
+    /// Weight of the action-rate penalty −‖a_t − a_{t−1}‖² (this and the previous control
+    /// step's clamped actions; zero before the first).
+    pub action_rate: f32,
+    /// Weight of the body-rate penalty −‖ω‖², ω in rad/s.
+    pub angular_velocity: f32,
     /// Distance to the nearest obstacle below which `clearance` pays 0, m.
     pub clearance_distance: f32,
     /// Roll and pitch limit of the `control` term, degrees.
@@ -172,6 +181,8 @@ impl Default for Quad3dReward {
             precision: 1.0,
             precision_scale: 0.1,
             stage: 3.0,
+            action_rate: 0.0,
+            angular_velocity: 0.0,
             clearance_distance: 0.2,
             control_tilt_deg: 30.0,
         }
@@ -444,6 +455,8 @@ impl Quad3dConfig {
             ("control", r.control),
             ("precision", r.precision),
             ("stage", r.stage),
+            ("action_rate", r.action_rate),
+            ("angular_velocity", r.angular_velocity),
         ] {
             c.non_negative(&format!("quad3d.reward.{k}"), v as f64);
         }

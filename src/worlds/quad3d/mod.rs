@@ -80,6 +80,8 @@ pub const REWARD_TERMS: &[&str] = &[
     "control",
     "precision",
     "stage",
+    "action_rate",
+    "angular_velocity",
 ];
 
 /// Unit directions of the range-finder rays, world frame: eight horizontal every 45° starting
@@ -407,6 +409,8 @@ struct Episode {
     goal_index: usize,
     /// The last `action_history` actions, newest first, flattened.
     history: Vec<f32>,
+    /// ‖a_t − a_{t−1}‖² of the last control step (the action-rate term's input).
+    action_change: f32,
     steps: u32,
     within: u32,
 }
@@ -441,6 +445,7 @@ impl Quad3d {
                 domain: EpisodeDomain::new(RandomizeConfig::default()),
                 goal_index: 0,
                 history: vec![0.0; 4 * cfg.action_history],
+                action_change: 0.0,
                 steps: 0,
                 within: 0,
             })
@@ -526,6 +531,7 @@ impl Quad3d {
         e.domain.restart();
         e.goal_index = 0;
         e.history.fill(0.0);
+        e.action_change = 0.0;
         e.steps = 0;
         e.within = 0;
         self.advance_goal(i);
@@ -642,6 +648,8 @@ impl Quad3d {
         terms[4] = r.control * (roll.abs() <= lim && pitch.abs() <= lim) as u8 as f32;
         terms[5] = r.precision * (-e2 / (r.precision_scale * r.precision_scale)).exp();
         terms[6] = r.stage * goal_index as f32;
+        terms[7] = -r.action_rate * self.episodes[i].action_change;
+        terms[8] = -r.angular_velocity * s.angvel_body().length_squared();
     }
 
     /// Advances every drone one control step with its action (4 values each, in drone order),
@@ -656,6 +664,11 @@ impl Quad3d {
             let a: [f32; 4] = std::array::from_fn(|k| super::clamp_action(Some(action[k])));
             let vehicle = self.sim.vehicle_of(i);
             *rpm = e.domain.delay.pass(a).map(|c| vehicle.command_to_rpm(c));
+            e.action_change = a
+                .iter()
+                .zip(&e.history)
+                .map(|(x, y)| (x - y) * (x - y))
+                .sum();
             e.history.rotate_right(4);
             e.history[..4].copy_from_slice(&a);
         }
