@@ -730,3 +730,64 @@ fn the_cli_lists_its_choices_completes_and_shows_the_config() {
         .unwrap();
     assert_one_clear_line(&out, &["train.nope"]);
 }
+
+/// `eval CHECKPOINT --set`: a world key changes the evaluation (the zoo's navigate3d policy,
+/// which reaches its trained target, misses a moved one), and keys the network depends on are
+/// refused by name with one line.
+#[test]
+fn eval_set_changes_the_world_and_refuses_what_the_network_depends_on() {
+    let zoo = Path::new(env!("CARGO_MANIFEST_DIR")).join("zoo");
+    let success = |policy: &str, sets: &[&str]| -> f64 {
+        let mut cmd = bin();
+        cmd.arg("eval")
+            .arg(zoo.join(policy))
+            .args(["--episodes", "10", "--json", "--quiet"]);
+        for s in sets {
+            cmd.args(["--set", s]);
+        }
+        let out = cmd.output().unwrap();
+        assert_ok(&out);
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        v["success_rate"].as_f64().unwrap()
+    };
+    let trained = success("navigate3d-ppo.safetensors", &[]);
+    let moved = success(
+        "navigate3d-ppo.safetensors",
+        &["quad3d.navigate.target=[-1.0, 1.0, 1.5]"],
+    );
+    assert!(trained >= 0.9, "trained target: {trained}");
+    assert!(moved < 0.5, "a moved target made no difference: {moved}");
+    // A randomise range is a world key: the nominal hover policy, made 20% heavier under the
+    // same commands, no longer holds.
+    let heavy = success("hover3d-ppo.safetensors", &["randomize.mass=[1.2, 1.2]"]);
+    assert!(heavy < 0.5, "randomize.mass made no difference: {heavy}");
+
+    for (set, words) in [
+        (
+            "quad3d.action_history=4",
+            &["quad3d.action_history", "observation"][..],
+        ),
+        (
+            "policy.hidden=[32]",
+            &["policy.hidden", "world's sections"][..],
+        ),
+        ("env.name=landing2d", &["env.name", "world's sections"][..]),
+        (
+            "quad3d.mass=0.0324",
+            &["quad3d.mass", "rotor commands", "randomize"][..],
+        ),
+        ("quad3d.mass=-1", &["quad3d.mass", "> 0"][..]),
+        (
+            "quad3d.hover.nope=1",
+            &["quad3d.hover.nope", "unknown field"][..],
+        ),
+    ] {
+        let out = bin()
+            .arg("eval")
+            .arg(zoo.join("hover3d-ppo.safetensors"))
+            .args(["--episodes", "2", "--set", set])
+            .output()
+            .unwrap();
+        assert_one_clear_line(&out, words);
+    }
+}

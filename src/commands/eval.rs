@@ -2,7 +2,7 @@
 //! optional trajectory plots and an HTML replay.
 
 use crate::checkpoint::{load_policy, peek_format, TABLE_FORMAT};
-use crate::config::Config;
+use crate::config::{Config, ConfigError};
 use crate::eval::{evaluate, EvalOptions};
 use crate::progress::Progress;
 use anyhow::Result;
@@ -30,8 +30,12 @@ pub struct EvalArgs {
     /// default).
     #[arg(long, requires = "baseline")]
     pub config: Option<PathBuf>,
-    /// With --random or --controller: override a config value (repeatable).
-    #[arg(long = "set", value_name = "SECTION.KEY=VALUE", requires = "baseline")]
+    /// Override a config value (repeatable). With a checkpoint: a key of the world's sections
+    /// (landing2d, targets2d, quad3d, waypoints3d, tailsitter, randomize) that keeps the
+    /// observation, the actions and their rotor mapping the network was trained with, e.g.
+    /// another task, obstacle, reward or `randomize` range; with --random or --controller: any
+    /// key.
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
     pub set: Vec<String>,
     /// Episodes to run.
     #[arg(long, default_value_t = 200)]
@@ -92,11 +96,13 @@ pub fn run(args: EvalArgs) -> Result<()> {
                 );
             }
             let (table, config) = crate::tabular::mc::load_table(path)?;
+            let config = with_world_overrides(&config, &args.set, path)?;
             let report = crate::tabular::mc::evaluate_table(&table, &config, &counted);
             (config, report)
         }
         Some(path) => {
             let (mut policy, config, _) = load_policy(path)?;
+            let config = with_world_overrides(&config, &args.set, path)?;
             let report = evaluate(&mut policy, &config, &counted)?;
             if let Some(svg) = &args.trajectories {
                 crate::viz::trajectories::draw_evaluation(
@@ -175,6 +181,96 @@ pub fn run(args: EvalArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The config sections `eval CHECKPOINT --set` may change: the worlds' own (physics, airframe,
+/// tasks, rewards, randomisation). The network, the algorithm and the run stay the checkpoint's.
+pub const WORLD_SECTIONS: [&str; 6] = [
+    "landing2d",
+    "targets2d",
+    "quad3d",
+    "waypoints3d",
+    "tailsitter",
+    "randomize",
+];
+
+/// The config recorded in the checkpoint at `path`, with `overrides` applied to its world. Each
+/// override must name a key of a [`WORLD_SECTIONS`] section, pass the config's own checks, and
+/// keep the observation (its values, by name), the action space and the action map (how an
+/// action becomes rotor commands) the network was trained with; the first one that does not is
+/// refused, by its key.
+pub fn with_world_overrides(
+    config: &Config,
+    overrides: &[String],
+    path: &std::path::Path,
+) -> Result<Config, ConfigError> {
+    if overrides.is_empty() {
+        return Ok(config.clone());
+    }
+    let source = format!("{} (its recorded config)", path.display());
+    let recorded = config.to_toml();
+    let world = crate::worlds::kind(config.env.name);
+    let observation = world.observation_names(config);
+    let actions = world.make_world(config).action_space();
+    let action_map = world.action_map(config);
+    let mut current = config.clone();
+    for (n, item) in overrides.iter().enumerate() {
+        let key = item
+            .split_once('=')
+            .map_or(item.as_str(), |(k, _)| k)
+            .trim();
+        let refuse = |expected: String| ConfigError {
+            source: "--set".into(),
+            key: key.to_string(),
+            expected,
+        };
+        let section = key.split('.').next().unwrap_or_default();
+        if !WORLD_SECTIONS.contains(&section) {
+            return Err(refuse(format!(
+                "a key of the world's sections ({}); a checkpoint keeps its own network, \
+                 algorithm and run settings",
+                WORLD_SECTIONS.join(", ")
+            )));
+        }
+        current = crate::memory::config_from_toml_str(&recorded, &source, &overrides[..=n])?;
+        let changed = world.observation_names(&current);
+        if changed != observation {
+            return Err(refuse(format!(
+                "a value that keeps the observation the network was trained on ({} values); \
+                 this one makes it {} values{}",
+                observation.len(),
+                changed.len(),
+                first_difference(&observation, &changed)
+            )));
+        }
+        if world.make_world(&current).action_space() != actions {
+            return Err(refuse(
+                "a value that keeps the actions the network was trained on".into(),
+            ));
+        }
+        if world.action_map(&current) != action_map {
+            return Err(refuse(
+                "a value that keeps how the network's actions become rotor commands (the \
+                 checkpoint's `action_map`: hover RPM, range, rotor constants); to fly another \
+                 airframe under the same commands, set a `randomize` range instead, e.g. \
+                 randomize.mass=[1.2,1.2]"
+                    .into(),
+            ));
+        }
+    }
+    Ok(current)
+}
+
+/// ", from `<name>` on" naming where two observation layouts first differ, or nothing.
+fn first_difference(trained: &[String], changed: &[String]) -> String {
+    trained
+        .iter()
+        .zip(changed)
+        .position(|(a, b)| a != b)
+        .or((trained.len() != changed.len()).then(|| trained.len().min(changed.len())))
+        .and_then(|i| trained.get(i).or(changed.get(i)))
+        .map(|name| format!(", from `{name}` on"))
+        .unwrap_or_default()
 }
 
 /// Records `opts.episodes` evaluation episodes flown by `act` and writes them as a replay page.
