@@ -63,6 +63,7 @@ Examples:
   flightschool eval zoo/landing2d-ppo.safetensors --episodes 500
   flightschool eval zoo/hover3d-ppo.safetensors --replay hover.html --episodes 5
   flightschool eval checkpoints/landing2d-ppo-s1/final.safetensors --json
+  flightschool eval zoo/hover3d-robust.safetensors --set 'randomize.mass=[1.2, 1.2]'
   flightschool eval --random --config configs/hover3d-ppo.toml      the random baseline
   flightschool eval --controller pid --config configs/hover3d-ppo.toml")]
     Eval(EvalArgs),
