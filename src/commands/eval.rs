@@ -209,10 +209,7 @@ pub fn with_world_overrides(
     }
     let source = format!("{} (its recorded config)", path.display());
     let recorded = config.to_toml();
-    let world = crate::worlds::kind(config.env.name);
-    let observation = world.observation_names(config);
-    let actions = world.make_world(config).action_space();
-    let action_map = world.action_map(config);
+    let trained = NetworkContract::of(config);
     let mut current = config.clone();
     for (n, item) in overrides.iter().enumerate() {
         let key = item
@@ -233,22 +230,22 @@ pub fn with_world_overrides(
             )));
         }
         current = crate::memory::config_from_toml_str(&recorded, &source, &overrides[..=n])?;
-        let changed = world.observation_names(&current);
-        if changed != observation {
+        let changed = NetworkContract::of(&current);
+        if changed.observation != trained.observation {
             return Err(refuse(format!(
                 "a value that keeps the observation the network was trained on ({} values); \
                  this one makes it {} values{}",
-                observation.len(),
-                changed.len(),
-                first_difference(&observation, &changed)
+                trained.observation.len(),
+                changed.observation.len(),
+                first_difference(&trained.observation, &changed.observation)
             )));
         }
-        if world.make_world(&current).action_space() != actions {
+        if changed.actions != trained.actions {
             return Err(refuse(
                 "a value that keeps the actions the network was trained on".into(),
             ));
         }
-        if world.action_map(&current) != action_map {
+        if changed.action_map != trained.action_map {
             return Err(refuse(
                 "a value that keeps how the network's actions become rotor commands (the \
                  checkpoint's `action_map`: hover RPM, range, rotor constants); to fly another \
@@ -259,6 +256,26 @@ pub fn with_world_overrides(
         }
     }
     Ok(current)
+}
+
+/// What a network depends on in its world: the observation's values (by name), the action
+/// space and the action map (how an action becomes actuator commands).
+struct NetworkContract {
+    observation: Vec<String>,
+    actions: crate::spaces::ActionSpace,
+    action_map: Option<serde_json::Value>,
+}
+
+impl NetworkContract {
+    /// The contract of the world `config` builds (one world, made once).
+    fn of(config: &Config) -> NetworkContract {
+        let world = (crate::worlds::kind(config.env.name).make)(config);
+        NetworkContract {
+            observation: world.observation_names(),
+            actions: world.action_space(),
+            action_map: world.action_map(),
+        }
+    }
 }
 
 /// ", from `<name>` on" naming where two observation layouts first differ, or nothing.
