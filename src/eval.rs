@@ -4,7 +4,7 @@ use crate::config::Config;
 use crate::parallel::Lanes;
 use crate::policy::ActorCritic;
 use crate::progress::Progress;
-use crate::worlds::{make_world, ActionSpace, EpisodeRecord, Info, Outcome, VecEnv};
+use crate::worlds::{make_world, ActionSpace, EpisodeRecord, Info, Outcome, TrackingStats, VecEnv};
 use candle_core::Result;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -81,6 +81,8 @@ pub struct EpisodeResult {
     pub targets: u32,
     /// Distance to the goal at the episode's end, m, for worlds that report one.
     pub final_distance: Option<f32>,
+    /// How closely the episode followed its reference, for worlds that have one (`track3d`).
+    pub tracking: Option<TrackingStats>,
 }
 
 impl EpisodeResult {
@@ -95,6 +97,7 @@ impl EpisodeResult {
             success: r.success,
             targets: r.targets,
             final_distance: last.distance,
+            tracking: last.tracking,
         }
     }
 }
@@ -126,6 +129,22 @@ pub struct EvalReport {
     pub mean_targets: f64,
     /// Fraction of episodes by number of targets reached (empty in worlds without targets).
     pub targets_reached: BTreeMap<u32, f64>,
+    /// Mean over the episodes of each one's position RMSE after its settling time, m (worlds
+    /// with a moving reference: `track3d`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub position_rmse_m: Option<f64>,
+    /// Median of the episodes' position RMSE, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub median_position_rmse_m: Option<f64>,
+    /// Mean of the episodes' largest position error after settling, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_error_m: Option<f64>,
+    /// Largest position error of any episode after settling, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub worst_error_m: Option<f64>,
+    /// Mean speed flown after settling, m/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_speed_mps: Option<f64>,
     /// Whether actions were deterministic.
     pub deterministic: bool,
     /// The evaluation seed.
@@ -304,8 +323,41 @@ pub fn summarise(results: &[EpisodeResult], opts: &EvalOptions) -> EvalReport {
         } else {
             BTreeMap::new()
         },
+        position_rmse_m: mean_of(results, |t| t.rmse),
+        median_position_rmse_m: median_of(results, |t| t.rmse),
+        max_error_m: mean_of(results, |t| t.max_error),
+        worst_error_m: tracked(results, |t| t.max_error)
+            .into_iter()
+            .reduce(f64::max),
+        mean_speed_mps: mean_of(results, |t| t.mean_speed),
         deterministic: !opts.stochastic,
         seed: opts.seed,
+    }
+}
+
+/// `field` of every episode that reports tracking statistics.
+fn tracked(results: &[EpisodeResult], field: fn(&TrackingStats) -> f32) -> Vec<f64> {
+    results
+        .iter()
+        .filter_map(|r| r.tracking.as_ref().map(|t| field(t) as f64))
+        .collect()
+}
+
+/// The mean of `field` over the episodes that report tracking statistics (`None` without any).
+fn mean_of(results: &[EpisodeResult], field: fn(&TrackingStats) -> f32) -> Option<f64> {
+    let v = tracked(results, field);
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// The median of `field` over the episodes that report tracking statistics.
+fn median_of(results: &[EpisodeResult], field: fn(&TrackingStats) -> f32) -> Option<f64> {
+    let mut v = tracked(results, field);
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(v[n / 2]),
+        _ => Some(0.5 * (v[n / 2 - 1] + v[n / 2])),
     }
 }
 

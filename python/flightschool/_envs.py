@@ -16,7 +16,15 @@ from ._core import OUTCOMES, SingleWorld, VecWorld
 from ._render import Renderer
 
 #: The worlds, by the names configs and checkpoints use.
-WORLDS = ("landing2d", "targets2d", "hover3d", "navigate3d", "mission3d", "waypoints3d")
+WORLDS = (
+    "landing2d",
+    "targets2d",
+    "hover3d",
+    "navigate3d",
+    "mission3d",
+    "waypoints3d",
+    "track3d",
+)
 
 
 def _toml_value(value: Any) -> str:

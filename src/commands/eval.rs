@@ -179,16 +179,35 @@ pub fn run(args: EvalArgs) -> Result<()> {
                 println!("    {k:>2} targets    {:5.1}%", 100.0 * rate);
             }
         }
+        if let (Some(rmse), Some(median), Some(max), Some(worst), Some(speed)) = (
+            report.position_rmse_m,
+            report.median_position_rmse_m,
+            report.max_error_m,
+            report.worst_error_m,
+            report.mean_speed_mps,
+        ) {
+            println!(
+                "  tracking after {} s: position RMSE {:.1} cm (median {:.1} cm), largest error \
+                 {:.1} cm (worst {:.1} cm), mean speed {:.2} m/s",
+                config.track3d.settle_s,
+                100.0 * rmse,
+                100.0 * median,
+                100.0 * max,
+                100.0 * worst,
+                speed
+            );
+        }
     }
     Ok(())
 }
 
 /// The config sections `eval CHECKPOINT --set` may change: the worlds' own (physics, airframe,
 /// tasks, rewards, randomisation). The network, the algorithm and the run stay the checkpoint's.
-pub const WORLD_SECTIONS: [&str; 6] = [
+pub const WORLD_SECTIONS: [&str; 7] = [
     "landing2d",
     "targets2d",
     "quad3d",
+    "track3d",
     "waypoints3d",
     "tailsitter",
     "randomize",

@@ -14,6 +14,7 @@ impl ValueEnum for EnvName {
             EnvName::Navigate3d,
             EnvName::Mission3d,
             EnvName::Waypoints3d,
+            EnvName::Track3d,
         ]
     }
 
@@ -25,6 +26,7 @@ impl ValueEnum for EnvName {
             EnvName::Navigate3d => "quadrotor: fly past obstacles to (1, 1, 2) m",
             EnvName::Mission3d => "quadrotor: take off, then fly past obstacles",
             EnvName::Waypoints3d => "quadrotor or tailsitter: target-to-target flight",
+            EnvName::Track3d => "quadrotor: follow a figure-eight (or another reference)",
         };
         Some(PossibleValue::new(self.as_str()).help(help))
     }

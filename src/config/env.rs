@@ -20,6 +20,8 @@ pub enum EnvName {
     Mission3d,
     /// Target-to-target flight with the quadrotor or the tailsitter.
     Waypoints3d,
+    /// The quadrotor follows a moving reference (a figure-eight by default).
+    Track3d,
 }
 
 impl EnvName {
@@ -32,6 +34,7 @@ impl EnvName {
             EnvName::Navigate3d => "navigate3d",
             EnvName::Mission3d => "mission3d",
             EnvName::Waypoints3d => "waypoints3d",
+            EnvName::Track3d => "track3d",
         }
     }
 }

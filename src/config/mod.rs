@@ -22,6 +22,7 @@ mod quad3d;
 mod randomize;
 mod reinforce;
 mod targets2d;
+mod track3d;
 mod train;
 mod waypoints3d;
 
@@ -38,6 +39,7 @@ pub use quad3d::*;
 pub use randomize::*;
 pub use reinforce::*;
 pub use targets2d::*;
+pub use track3d::*;
 pub use train::*;
 pub use waypoints3d::{
     RotorResponse, TailsitterConfig, VehicleName, Waypoints3dConfig, Waypoints3dReward,
@@ -83,6 +85,8 @@ pub struct Config {
     pub landing2d: Landing2dConfig,
     /// The quadrotor, its reward and the 3D tasks (`hover3d`, `navigate3d`, `mission3d`).
     pub quad3d: Quad3dConfig,
+    /// The reference trajectories of `track3d` (flown by the `[quad3d]` airframe).
+    pub track3d: Track3dConfig,
     /// REINFORCE hyperparameters.
     pub reinforce: ReinforceConfig,
     /// A2C hyperparameters.
@@ -253,6 +257,8 @@ impl Config {
         let mut c = self.clone();
         c.quad3d.hover.air_start_fraction = 0.0;
         c.quad3d.mission.air_start_fraction = 0.0;
+        c.track3d.train_shapes.clear();
+        c.track3d.train_period_s = [0.0, 0.0];
         c
     }
 
@@ -296,6 +302,8 @@ impl Config {
         self.policy.validate(&mut c);
         self.landing2d.validate(&mut c);
         self.quad3d.validate(&mut c);
+        self.track3d
+            .validate(&mut c, &self.quad3d, self.env.name == EnvName::Track3d);
         self.waypoints3d.validate(&mut c);
         self.tailsitter.validate(&mut c);
         self.reinforce.validate(&mut c);

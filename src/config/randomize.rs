@@ -177,12 +177,16 @@ impl RandomizeConfig {
         c.positive("randomize.gust_time_s", self.gust_time_s as f64);
         let three_d = matches!(
             world,
-            EnvName::Hover3d | EnvName::Navigate3d | EnvName::Mission3d | EnvName::Waypoints3d
+            EnvName::Hover3d
+                | EnvName::Navigate3d
+                | EnvName::Mission3d
+                | EnvName::Waypoints3d
+                | EnvName::Track3d
         );
         c.check(three_d || !self.enabled(), "randomize", || {
             format!(
                 "randomisation applies to the 3D worlds (hover3d, navigate3d, mission3d, \
-                 waypoints3d), not to {}",
+                 waypoints3d, track3d), not to {}",
                 world.as_str()
             )
         });

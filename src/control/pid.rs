@@ -3,7 +3,9 @@
 //!
 //! One control step, per world:
 //! 1. **Position → acceleration.** a = k_p·e − k_d·v + k_i·∫e, with e the goal error and v the
-//!    velocity (world frame); the integral runs on altitude (and, with a smaller gain, on the
+//!    velocity (world frame; relative to the goal's velocity where the goal moves, as in
+//!    `track3d`, which is the controller's only feed-forward: it has none of acceleration); the
+//!    integral runs on altitude (and, with a smaller gain, on the
 //!    horizontal error, which a steady wind needs), only while the error is within
 //!    [`PidGains::integral_zone_z`] (horizontally [`PidGains::integral_zone_xy`]) and the
 //!    collective is not saturated in the error's direction (anti-windup), and its share of the
@@ -115,6 +117,8 @@ struct Layout {
     velocity: [usize; 3],
     angular_velocity: [usize; 3],
     last_action: [usize; 4],
+    /// The goal's velocity, where the goal moves (`track3d`).
+    reference_velocity: Option<[usize; 3]>,
 }
 
 impl Layout {
@@ -147,6 +151,7 @@ impl Layout {
             velocity: axes("velocity_")?,
             angular_velocity: axes("angular_velocity_body_")?,
             last_action,
+            reference_velocity: axes("reference_velocity_").ok(),
         })
     }
 }
@@ -253,7 +258,7 @@ pub struct Pid {
 pub fn flies(name: EnvName) -> bool {
     matches!(
         name,
-        EnvName::Hover3d | EnvName::Navigate3d | EnvName::Mission3d
+        EnvName::Hover3d | EnvName::Navigate3d | EnvName::Mission3d | EnvName::Track3d
     )
 }
 
@@ -283,7 +288,7 @@ impl Pid {
         let name = config.env.name;
         if !flies(name) {
             bail!(
-                "--controller pid flies the quadrotor tasks hover3d, navigate3d and mission3d, not {}",
+                "--controller pid flies the quadrotor tasks hover3d, navigate3d, mission3d and track3d, not {}",
                 config.world_label()
             );
         }
@@ -341,7 +346,14 @@ impl Pid {
             *state = WorldState::default();
         }
         let e = read3(&l.goal_error);
-        let v = read3(&l.velocity);
+        // The damping acts on the velocity relative to the goal's (a moving reference's
+        // velocity is its feed-forward).
+        let mut v = read3(&l.velocity);
+        if let Some(idx) = &l.reference_velocity {
+            for (vk, rk) in v.iter_mut().zip(read3(idx)) {
+                *vk -= rk;
+            }
+        }
         let w = read3(&l.angular_velocity);
         let r: [f32; 9] = l.rotation.map(|i| obs[i]);
         let m = |row: usize, col: usize| r[3 * row + col];

@@ -150,7 +150,11 @@ pub fn select(names: &[String]) -> Result<Vec<Condition>> {
 pub fn perturbs(name: EnvName) -> bool {
     matches!(
         name,
-        EnvName::Hover3d | EnvName::Navigate3d | EnvName::Mission3d | EnvName::Waypoints3d
+        EnvName::Hover3d
+            | EnvName::Navigate3d
+            | EnvName::Mission3d
+            | EnvName::Waypoints3d
+            | EnvName::Track3d
     )
 }
 

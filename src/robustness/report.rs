@@ -161,6 +161,7 @@ mod tests {
             success: outcome == Outcome::Reached,
             targets: 0,
             final_distance: Some(d),
+            tracking: None,
         }
     }
 

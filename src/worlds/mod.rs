@@ -42,11 +42,13 @@ pub enum Outcome {
     Reached,
     /// Hit the time limit.
     Timeout,
+    /// Followed a moving reference to the end of the episode, closely enough (`track3d`).
+    Tracked,
 }
 
 impl Outcome {
     /// Every outcome, in the order reports list them.
-    pub const ALL: [Outcome; 7] = [
+    pub const ALL: [Outcome; 8] = [
         Outcome::Landed,
         Outcome::Crashed,
         Outcome::OutOfBounds,
@@ -54,6 +56,7 @@ impl Outcome {
         Outcome::Collided,
         Outcome::Reached,
         Outcome::Timeout,
+        Outcome::Tracked,
     ];
 
     /// Snake-case name used in reports and JSON.
@@ -66,6 +69,7 @@ impl Outcome {
             Outcome::Collided => "collided",
             Outcome::Reached => "reached",
             Outcome::Timeout => "timeout",
+            Outcome::Tracked => "tracked",
         }
     }
 }
@@ -84,6 +88,20 @@ pub struct Info {
     /// Distance from the vehicle to the goal it is judged on, m, for worlds that have one (the
     /// 3D worlds; their robustness tables report it at the episode's end).
     pub distance: Option<f32>,
+    /// How closely a moving reference was followed, on the last step of an episode of a world
+    /// that has one (`track3d`).
+    pub tracking: Option<TrackingStats>,
+}
+
+/// How closely one episode followed its reference, measured after its settling time.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct TrackingStats {
+    /// Root-mean-square position error, m.
+    pub rmse: f32,
+    /// Largest position error, m.
+    pub max_error: f32,
+    /// Mean speed of the vehicle, m/s.
+    pub mean_speed: f32,
 }
 
 impl Info {

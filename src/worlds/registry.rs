@@ -63,6 +63,7 @@ pub fn kind(name: EnvName) -> &'static WorldKind {
         EnvName::Navigate3d => &quad3d::navigate::KIND,
         EnvName::Mission3d => &quad3d::mission::KIND,
         EnvName::Waypoints3d => &waypoints3d::KIND,
+        EnvName::Track3d => &quad3d::track::KIND,
     }
 }
 
@@ -76,13 +77,14 @@ mod tests {
     use super::*;
 
     /// Every world kind, by its configs' name.
-    const ALL: [&str; 6] = [
+    const ALL: [&str; 7] = [
         "landing2d",
         "targets2d",
         "hover3d",
         "navigate3d",
         "mission3d",
         "waypoints3d",
+        "track3d",
     ];
 
     fn config_of(name: &str) -> Config {

@@ -23,6 +23,7 @@ pub fn hover3d_task(cfg: &Quad3dConfig) -> TaskSpec {
             clear: 0.0,
             air_fraction: h.air_start_fraction,
         },
+        tracking: None,
     }
 }
 

@@ -28,6 +28,7 @@ pub fn mission3d_task(cfg: &Quad3dConfig) -> TaskSpec {
             clear: SPAWN_CLEARANCE,
             air_fraction: m.air_start_fraction,
         },
+        tracking: None,
     }
 }
 

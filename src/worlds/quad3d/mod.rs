@@ -43,10 +43,14 @@
 pub mod hover;
 pub mod mission;
 pub mod navigate;
+pub mod reference;
+pub mod track;
 
 pub use hover::{hover3d, hover3d_task};
 pub use mission::{mission3d, mission3d_task};
 pub use navigate::{navigate3d, navigate3d_task};
+pub use reference::Reference;
+pub use track::{track3d, track3d_task};
 
 use super::group::{replay_in_lock_step, Laps, StepTimes, WorldGroup};
 use super::registry::steps_of;
@@ -56,9 +60,10 @@ use super::vehicles::fleet::Fleet;
 use super::vehicles::quadrotor::{QuadState, Quadrotor};
 use super::view::numbered;
 use super::{
-    ActionSpace, Outcome, ReplayView, Step, StepEnd, TrajectoryPlot, ViewSample, World, WorldKind,
+    ActionSpace, Outcome, ReplayView, Step, StepEnd, TrackingStats, TrajectoryPlot, ViewSample,
+    World, WorldKind,
 };
-use crate::config::{Config, EnvName, Obstacle, Quad3dConfig, RandomizeConfig};
+use crate::config::{Config, EnvName, Obstacle, Quad3dConfig, RandomizeConfig, Track3dConfig};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rapier3d::prelude::*;
@@ -252,7 +257,12 @@ impl QuadSim {
 
     /// Sets drone 0's velocities (for tests).
     pub fn set_velocity(&mut self, linvel: Vector, angvel_world: Vector) {
-        let b = self.fleet.body_mut(0);
+        self.set_velocity_of(0, linvel, angvel_world);
+    }
+
+    /// Sets drone `i`'s velocities (a flying start).
+    pub fn set_velocity_of(&mut self, i: usize, linvel: Vector, angvel_world: Vector) {
+        let b = self.fleet.body_mut(i);
         b.set_linvel(linvel, true);
         b.set_angvel(angvel_world, true);
     }
@@ -376,8 +386,11 @@ pub struct TaskSpec {
     pub bounds_max: Vector,
     /// Whether observations carry range readings.
     pub rays: bool,
-    /// Where episodes start.
+    /// Where episodes start (for a tracking task, relative to the reference's first point).
     pub spawn: Spawn,
+    /// A tracking task's reference trajectories: the goal is then r(t), drawn per episode, and
+    /// the observation also carries the reference's velocity and points ahead.
+    pub tracking: Option<Track3dConfig>,
 }
 
 /// Start distributions.
@@ -413,6 +426,37 @@ struct Episode {
     action_change: f32,
     steps: u32,
     within: u32,
+    /// A tracking task's reference for this episode.
+    reference: Option<Reference>,
+    /// A tracking task's error sums after the settling time.
+    tracked: TrackingSums,
+}
+
+/// Running sums of a tracking episode's error and speed.
+#[derive(Debug, Clone, Copy, Default)]
+struct TrackingSums {
+    squared_error: f64,
+    max_error: f32,
+    speed: f64,
+    samples: u32,
+}
+
+impl TrackingSums {
+    fn add(&mut self, error: f32, speed: f32) {
+        self.squared_error += (error as f64) * (error as f64);
+        self.max_error = self.max_error.max(error);
+        self.speed += speed as f64;
+        self.samples += 1;
+    }
+
+    fn stats(&self) -> TrackingStats {
+        let n = self.samples.max(1) as f64;
+        TrackingStats {
+            rmse: (self.squared_error / n).sqrt() as f32,
+            max_error: self.max_error,
+            mean_speed: (self.speed / n) as f32,
+        }
+    }
 }
 
 /// A quadrotor world: the vehicle in a [`QuadSim`], driven by a [`TaskSpec`]. One world flies
@@ -448,6 +492,8 @@ impl Quad3d {
                 action_change: 0.0,
                 steps: 0,
                 within: 0,
+                reference: None,
+                tracked: TrackingSums::default(),
             })
             .collect();
         let mut w = Quad3d {
@@ -505,9 +551,32 @@ impl Quad3d {
         self.goal_of(0)
     }
 
-    /// Drone `i`'s current goal.
+    /// Drone `i`'s current goal: its waypoint, or for a tracking task the reference now.
     pub fn goal_of(&self, i: usize) -> Vector {
-        self.task.goals[self.episodes[i].goal_index]
+        let e = &self.episodes[i];
+        match &e.reference {
+            Some(r) => r.position(self.time_of(e)),
+            None => self.task.goals[e.goal_index],
+        }
+    }
+
+    /// The velocity of drone `i`'s goal (zero unless it tracks a reference), m/s.
+    pub fn goal_velocity_of(&self, i: usize) -> Vector {
+        let e = &self.episodes[i];
+        match &e.reference {
+            Some(r) => r.velocity(self.time_of(e)),
+            None => Vector::ZERO,
+        }
+    }
+
+    /// Drone 0's reference trajectory, for a tracking task.
+    pub fn reference(&self) -> Option<&Reference> {
+        self.episodes[0].reference.as_ref()
+    }
+
+    /// Episode time of `e`, s.
+    fn time_of(&self, e: &Episode) -> f32 {
+        e.steps as f32 / self.cfg.control_hz as f32
     }
 
     /// Height of the drone's centre when it rests on the ground.
@@ -518,22 +587,26 @@ impl Quad3d {
     /// Starts drone 0's episode at rest at `position`, level (for tests and demos). The episode
     /// flies the current perturbation (nominal unless [`World::reset`] drew one).
     pub fn reset_to(&mut self, position: Vector, obs: &mut [f32]) {
-        self.restart(0, position, obs);
+        self.restart(0, position, Vector::ZERO, obs);
     }
 
-    /// Starts drone `i`'s episode at rest at `position`, level, flying its current
-    /// perturbation, and writes its first observation into `obs`.
-    fn restart(&mut self, i: usize, position: Vector, obs: &mut [f32]) {
+    /// Starts drone `i`'s episode at `position`, level, moving at `velocity` (zero: at rest),
+    /// flying its current perturbation, and writes its first observation into `obs`.
+    fn restart(&mut self, i: usize, position: Vector, velocity: Vector, obs: &mut [f32]) {
         let e = &mut self.episodes[i];
         let (perturbation, seed) = (e.domain.perturbation(), e.domain.seed());
         self.sim
             .restart(i, position, Rotation::IDENTITY, perturbation, seed);
+        if velocity != Vector::ZERO {
+            self.sim.set_velocity_of(i, velocity, Vector::ZERO);
+        }
         e.domain.restart();
         e.goal_index = 0;
         e.history.fill(0.0);
         e.action_change = 0.0;
         e.steps = 0;
         e.within = 0;
+        e.tracked = TrackingSums::default();
         self.advance_goal(i);
         self.write_obs(i, obs);
     }
@@ -542,9 +615,22 @@ impl Quad3d {
     fn reset_drone(&mut self, i: usize, seed: u64, obs: &mut [f32]) {
         let mut laps = Laps::start(self.times.is_some());
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let p = self.draw_spawn(&mut rng);
+        let reference = self
+            .task
+            .tracking
+            .as_ref()
+            .map(|t| Reference::draw(t, &mut rng));
+        let mut p = self.draw_spawn(&mut rng);
+        let mut v = Vector::ZERO;
+        if let (Some(r), Some(spec)) = (&reference, &self.task.tracking) {
+            p += r.position(0.0);
+            if spec.flying_start {
+                v = r.velocity(0.0);
+            }
+        }
+        self.episodes[i].reference = reference;
         self.episodes[i].domain.draw(seed);
-        self.restart(i, p, obs);
+        self.restart(i, p, v, obs);
         if let Some(t) = self.times.as_mut() {
             laps.lap(&mut t.resets);
         }
@@ -613,10 +699,21 @@ impl Quad3d {
 
     fn write_obs(&mut self, i: usize, obs: &mut [f32]) {
         let s = self.sim.state_of(i);
+        let err = self.goal_of(i) - s.position;
+        let t = self.time_of(&self.episodes[i]);
         let e = &mut self.episodes[i];
-        let err = self.task.goals[e.goal_index] - s.position;
         let head = [err, s.velocity, s.angvel_body()];
-        let rays_at = write_goal_relative(obs, head, s.rotation, &e.history, &mut e.domain.noise);
+        let mut rays_at =
+            write_goal_relative(obs, head, s.rotation, &e.history, &mut e.domain.noise);
+        if let (Some(r), Some(spec)) = (&e.reference, &self.task.tracking) {
+            obs[rays_at..rays_at + 3].copy_from_slice(&r.velocity(t).to_array());
+            rays_at += 3;
+            for k in 1..=spec.future_points {
+                let ahead = r.position(t + k as f32 * spec.future_step_s) - s.position;
+                obs[rays_at..rays_at + 3].copy_from_slice(&ahead.to_array());
+                rays_at += 3;
+            }
+        }
         if self.task.rays {
             let range = self.cfg.ray_range;
             for (o, d) in obs[rays_at..rays_at + NUM_RAYS]
@@ -636,14 +733,15 @@ impl Quad3d {
         let r = &self.cfg.reward;
         let s = self.sim.state_of(i);
         let goal_index = self.episodes[i].goal_index;
-        let e = self.task.goals[goal_index] - s.position;
+        let e = self.goal_of(i) - s.position;
+        let v_err = s.velocity - self.goal_velocity_of(i);
         let e2 = e.length_squared();
         let (roll, pitch, _) = s.euler();
         let lim = r.control_tilt_deg.to_radians();
         let nearest = self.sim.distance_to_obstacles(s.position);
         terms[0] = r.position * (-e2).exp();
         terms[1] = r.altitude * (-(e.z * e.z)).exp();
-        terms[2] = r.smoothness * (-s.velocity.length_squared()).exp();
+        terms[2] = r.smoothness * (-v_err.length_squared()).exp();
         terms[3] = r.clearance * (nearest >= r.clearance_distance) as u8 as f32;
         terms[4] = r.control * (roll.abs() <= lim && pitch.abs() <= lim) as u8 as f32;
         terms[5] = r.precision * (-e2 / (r.precision_scale * r.precision_scale)).exp();
@@ -710,7 +808,11 @@ impl Quad3d {
         } else {
             None
         };
-        let last = *self.task.goals.last().expect("a task has a goal");
+        let last = match self.task.tracking {
+            Some(_) => self.goal_of(i),
+            None => *self.task.goals.last().expect("a task has a goal"),
+        };
+        let now = self.time_of(&self.episodes[i]);
         let e = &mut self.episodes[i];
         if e.goal_index + 1 == self.task.goals.len()
             && (last - p).length() <= self.cfg.success_radius
@@ -719,16 +821,36 @@ impl Quad3d {
         } else {
             e.within = 0;
         }
-        let held = e.within >= self.hold_steps;
+        let (held, tracking) = match &self.task.tracking {
+            Some(spec) => {
+                if now > spec.settle_s + 1e-4 {
+                    e.tracked.add((last - p).length(), s.velocity.length());
+                }
+                let stats = (e.tracked.samples > 0).then(|| e.tracked.stats());
+                (
+                    stats.is_some_and(|s| s.rmse <= spec.success_rmse),
+                    stats,
+                )
+            }
+            None => (e.within >= self.hold_steps, None),
+        };
+        let success_outcome = if tracking.is_some() {
+            Outcome::Tracked
+        } else {
+            Outcome::Reached
+        };
         let end = StepEnd::judge(terminal, e.steps, self.task.max_steps, || {
             if held {
-                Outcome::Reached
+                success_outcome
             } else {
                 Outcome::Timeout
             }
         });
         let mut info = end.info(end.truncated && held, 0);
         info.distance = Some((last - p).length());
+        if end.ended() {
+            info.tracking = tracking;
+        }
         self.reward_terms_of(i, &mut info.terms);
         laps.lap(&mut t.rules);
         self.write_obs(i, obs);
@@ -745,6 +867,11 @@ impl World for Quad3d {
     fn obs_dim(&self) -> usize {
         HEAD_DIM
             + 4 * self.cfg.action_history
+            + self
+                .task
+                .tracking
+                .as_ref()
+                .map_or(0, |t| 3 + 3 * t.future_points)
             + if self.task.rays { NUM_RAYS } else { 0 }
             + (self.task.goals.len() > 1) as usize
     }
@@ -809,14 +936,15 @@ impl WorldGroup for Quad3d {
     }
 }
 
-/// Builds one quadrotor task's description.
-type BuildTask = fn(&Quad3dConfig) -> TaskSpec;
+/// Builds one quadrotor task's description from the run's config.
+type BuildTask = fn(&Config) -> TaskSpec;
 
 /// The quadrotor tasks by world name: the worlds this module builds.
-const TASKS: [(EnvName, BuildTask); 3] = [
-    (EnvName::Hover3d, hover3d_task),
-    (EnvName::Navigate3d, navigate3d_task),
-    (EnvName::Mission3d, mission3d_task),
+const TASKS: [(EnvName, BuildTask); 4] = [
+    (EnvName::Hover3d, |c| hover3d_task(&c.quad3d)),
+    (EnvName::Navigate3d, |c| navigate3d_task(&c.quad3d)),
+    (EnvName::Mission3d, |c| mission3d_task(&c.quad3d)),
+    (EnvName::Track3d, track3d_task),
 ];
 
 impl Quad3d {
@@ -832,7 +960,7 @@ impl Quad3d {
             .iter()
             .find(|(name, _)| *name == config.env.name)
             .map(|(_, task)| {
-                Quad3d::fleet(config.quad3d.clone(), task(&config.quad3d), n)
+                Quad3d::fleet(config.quad3d.clone(), task(config), n)
                     .randomized(config.randomize.clone())
             })
     }
@@ -855,7 +983,10 @@ impl Quad3d {
                 TrajectoryPlot {
                     label: c.env.name.as_str().to_string(),
                     obstacles: w.task.obstacles.clone(),
-                    goal: Some(w.task.goals.last().expect("a task has a goal").to_array()),
+                    goal: match w.task.tracking {
+                        Some(_) => None,
+                        None => Some(w.task.goals.last().expect("a task has a goal").to_array()),
+                    },
                     moving_targets: false,
                 }
             }),
@@ -940,9 +1071,18 @@ impl ReplayView for Quad3d {
     }
 
     fn episode_geometry(&self) -> Value {
-        json!({
-            "goals": self.task.goals.iter().map(|g| g.to_array()).collect::<Vec<_>>()
-        })
+        match self.reference() {
+            Some(r) => {
+                let dt = 1.0 / self.cfg.control_hz as f32;
+                let points: Vec<[f32; 3]> = (0..=self.task.max_steps)
+                    .map(|k| r.position(k as f32 * dt).to_array())
+                    .collect();
+                json!({ "reference": points, "shape": r.shape().as_str(), "period_s": r.period() })
+            }
+            None => json!({
+                "goals": self.task.goals.iter().map(|g| g.to_array()).collect::<Vec<_>>()
+            }),
+        }
     }
 
     fn scene(&self, config: &Config) -> Value {
@@ -964,6 +1104,12 @@ impl ReplayView for Quad3d {
 
     fn observation_names(&self) -> Vec<String> {
         let mut names = base_observation_names(self.cfg.action_history);
+        if let Some(t) = &self.task.tracking {
+            names.extend(["x", "y", "z"].map(|a| format!("reference_velocity_{a}")));
+            for k in 1..=t.future_points {
+                names.extend(["x", "y", "z"].map(|a| format!("reference_error_t+{k}_{a}")));
+            }
+        }
         if self.task.rays {
             names.extend(numbered("range", NUM_RAYS));
         }

@@ -23,6 +23,7 @@ pub fn navigate3d_task(cfg: &Quad3dConfig) -> TaskSpec {
             at: Vector::from_array(n.start),
             jitter: n.start_jitter,
         },
+        tracking: None,
     }
 }
 
