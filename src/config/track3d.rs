@@ -33,8 +33,8 @@ impl TrajectoryShape {
     }
 }
 
-/// `[track3d]`: follow a moving reference r(t) with the `[quad3d]` airframe. The drone starts,
-/// level, on the reference's first point (± `start_jitter`) moving at its velocity
+/// `[track3d]`: follow a moving reference r(t) with the `[quad3d]` airframe. The drone starts
+/// on the reference's first point (± `start_jitter`), moving with it
 /// (`flying_start`); the observation's goal error is
 /// r(t) − position, followed by the reference's velocity and `future_points` points ahead.
 /// The episode is scored after `settle_s` by the position RMSE, the largest error and the mean
@@ -76,8 +76,8 @@ pub struct Track3dConfig {
     /// Each start coordinate is jittered uniformly by ± this around the reference's first
     /// point, m.
     pub start_jitter: f32,
-    /// Start moving with the reference's velocity (level, as if flying onto the curve); false
-    /// starts at rest.
+    /// Start as if already following the reference: moving at its velocity, the thrust axis
+    /// along the acceleration it asks for; false starts at rest, level.
     pub flying_start: bool,
     /// The bounds are the reference's reach (amplitude around the centre; 0 to height + the
     /// vertical reach) widened by this margin, m; leaving them ends the episode.

@@ -128,9 +128,11 @@ pub fn record_replay(
                 break step.info;
             }
         };
-        // Targets flown to, in order (a new one appears whenever the current one changes).
+        // Targets flown to, in order (a new one appears whenever the current one changes); a
+        // moving reference draws its curve instead.
         let mut visited: Vec<[f32; 3]> = Vec::new();
-        for s in &samples {
+        let moving = geometry.get("reference").is_some();
+        for s in samples.iter().filter(|_| !moving) {
             if let Some(t) = s.target {
                 if visited.last() != Some(&t) {
                     visited.push(t);

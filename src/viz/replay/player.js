@@ -112,7 +112,7 @@ class Player {
   setupReadouts() {
     const rows = [["time", "time"], ["position", "pos"], ["speed", "spd"], ["tilt", "tilt"]];
     if (this.episodes[0].ch.fuel) rows.push(["fuel", "fuel"]);
-    if (this.episodes[0].ch.tg) rows.push([this.scene.vehicle === "quadrotor" && this.data.world !== "waypoints3d-quadrotor" ? "goals passed" : "targets reached", "tg"]);
+    if (this.episodes[0].ch.tg && !this.episodes[0].geometry.reference) rows.push([this.scene.vehicle === "quadrotor" && this.data.world !== "waypoints3d-quadrotor" ? "goals passed" : "targets reached", "tg"]);
     rows.push(["return so far", "ret"], ["outcome", "outcome"], ["episode seed", "seed"]);
     const table = document.getElementById("rtable");
     this.cells = {};
@@ -461,7 +461,16 @@ class View3D {
     this.trailGeom.setAttribute("position", new T.BufferAttribute(pos, 3));
     this.targets.clear();
     this.targetMeshes = [];
-    const list = e.geometry.goals || e.visited || [];
+    // A moving reference (track3d): its whole curve as a line, and a marker where it is now.
+    this.refMarker = null;
+    if (e.geometry.reference) {
+      const g = new T.BufferGeometry();
+      g.setAttribute("position", new T.Float32BufferAttribute(new Float32Array(e.geometry.reference.flat()), 3));
+      this.targets.add(new T.Line(g, new T.LineBasicMaterial({ color: 0xe07000 })));
+      this.refMarker = new T.Mesh(new T.SphereGeometry(0.03, 16, 12), new T.MeshStandardMaterial({ color: 0xe07000 }));
+      this.targets.add(this.refMarker);
+    }
+    const list = e.geometry.reference ? [] : e.geometry.goals || e.visited || [];
     list.forEach((t, i) => {
       const last = i === list.length - 1;
       const rad = sc.target_radius || Math.max(sc.goal_radius || 0.1, 0.08);
@@ -492,6 +501,7 @@ class View3D {
     this.trailGeom.setDrawRange(0, n + 1);
     this.shadow.position.set(x, y, 0.004);
     const d = this.dropGeom.attributes.position.array; d.set([x, y, 0, x, y, z]); this.dropGeom.attributes.position.needsUpdate = true;
+    if (this.refMarker) this.refMarker.position.set(s.v("tx"), s.v("ty"), s.v("tz"));
     // targets: reached ones fade, the current one stands out
     const cur = Math.round(s.v("tg"));
     this.targetMeshes.forEach((m, i) => {

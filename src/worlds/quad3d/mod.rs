@@ -587,16 +587,23 @@ impl Quad3d {
     /// Starts drone 0's episode at rest at `position`, level (for tests and demos). The episode
     /// flies the current perturbation (nominal unless [`World::reset`] drew one).
     pub fn reset_to(&mut self, position: Vector, obs: &mut [f32]) {
-        self.restart(0, position, Vector::ZERO, obs);
+        self.restart(0, position, Rotation::IDENTITY, Vector::ZERO, obs);
     }
 
-    /// Starts drone `i`'s episode at `position`, level, moving at `velocity` (zero: at rest),
-    /// flying its current perturbation, and writes its first observation into `obs`.
-    fn restart(&mut self, i: usize, position: Vector, velocity: Vector, obs: &mut [f32]) {
+    /// Starts drone `i`'s episode at `position`, oriented `rotation`, moving at `velocity`
+    /// (zero: at rest), flying its current perturbation, and writes its first observation into
+    /// `obs`.
+    fn restart(
+        &mut self,
+        i: usize,
+        position: Vector,
+        rotation: Rotation,
+        velocity: Vector,
+        obs: &mut [f32],
+    ) {
         let e = &mut self.episodes[i];
         let (perturbation, seed) = (e.domain.perturbation(), e.domain.seed());
-        self.sim
-            .restart(i, position, Rotation::IDENTITY, perturbation, seed);
+        self.sim.restart(i, position, rotation, perturbation, seed);
         if velocity != Vector::ZERO {
             self.sim.set_velocity_of(i, velocity, Vector::ZERO);
         }
@@ -621,16 +628,20 @@ impl Quad3d {
             .as_ref()
             .map(|t| Reference::draw(t, &mut rng));
         let mut p = self.draw_spawn(&mut rng);
-        let mut v = Vector::ZERO;
+        let (mut q, mut v) = (Rotation::IDENTITY, Vector::ZERO);
         if let (Some(r), Some(spec)) = (&reference, &self.task.tracking) {
             p += r.position(0.0);
             if spec.flying_start {
+                // On the curve as if already following it: its velocity, and the thrust axis
+                // along the acceleration it asks for (r̈ + g·ẑ).
                 v = r.velocity(0.0);
+                let thrust = r.acceleration(0.0) + Vector::new(0.0, 0.0, self.cfg.gravity);
+                q = Rotation::from_rotation_arc(Vector::Z, thrust.normalize());
             }
         }
         self.episodes[i].reference = reference;
         self.episodes[i].domain.draw(seed);
-        self.restart(i, p, v, obs);
+        self.restart(i, p, q, v, obs);
         if let Some(t) = self.times.as_mut() {
             laps.lap(&mut t.resets);
         }
