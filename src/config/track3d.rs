@@ -182,16 +182,12 @@ impl Track3dConfig {
         c.positive("track3d.future_step_s", self.future_step_s as f64);
         c.positive("track3d.duration_s", self.duration_s as f64);
         c.non_negative("track3d.settle_s", self.settle_s as f64);
-        c.check(
-            self.settle_s < self.duration_s,
-            "track3d.settle_s",
-            || {
-                format!(
-                    "expected less than track3d.duration_s ({} s), got {}",
-                    self.duration_s, self.settle_s
-                )
-            },
-        );
+        c.check(self.settle_s < self.duration_s, "track3d.settle_s", || {
+            format!(
+                "expected less than track3d.duration_s ({} s), got {}",
+                self.duration_s, self.settle_s
+            )
+        });
         c.positive("track3d.success_rmse", self.success_rmse as f64);
         c.non_negative("track3d.start_jitter", self.start_jitter as f64);
         c.positive("track3d.bounds_margin", self.bounds_margin as f64);

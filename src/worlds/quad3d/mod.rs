@@ -838,10 +838,7 @@ impl Quad3d {
                     e.tracked.add((last - p).length(), s.velocity.length());
                 }
                 let stats = (e.tracked.samples > 0).then(|| e.tracked.stats());
-                (
-                    stats.is_some_and(|s| s.rmse <= spec.success_rmse),
-                    stats,
-                )
+                (stats.is_some_and(|s| s.rmse <= spec.success_rmse), stats)
             }
             None => (e.within >= self.hold_steps, None),
         };

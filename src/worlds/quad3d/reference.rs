@@ -88,12 +88,7 @@ impl Reference {
             TrajectoryShape::Random => {
                 let mut sines = random_axis(rng, 0, &[1.0, 2.0, 3.0], a);
                 sines.extend(random_axis(rng, 1, &[1.0, 2.0, 3.0], a));
-                sines.extend(random_axis(
-                    rng,
-                    2,
-                    &[1.0, 2.0],
-                    RANDOM_VERTICAL_SHARE * a,
-                ));
+                sines.extend(random_axis(rng, 2, &[1.0, 2.0], RANDOM_VERTICAL_SHARE * a));
                 sines
             }
         };
@@ -233,7 +228,10 @@ mod tests {
                 let v = (r.position(t + h) - r.position(t - h)) / (2.0 * h);
                 let a = (r.velocity(t + h) - r.velocity(t - h)) / (2.0 * h);
                 assert!((v - r.velocity(t)).length() < 2e-2, "{shape:?} v at {t}");
-                assert!((a - r.acceleration(t)).length() < 5e-2, "{shape:?} a at {t}");
+                assert!(
+                    (a - r.acceleration(t)).length() < 5e-2,
+                    "{shape:?} a at {t}"
+                );
             }
         }
     }
