@@ -4,8 +4,8 @@
 //! One control step, per world:
 //! 1. **Position → acceleration.** a = k_p·e − k_d·v + k_i·∫e, with e the goal error and v the
 //!    velocity (world frame; relative to the goal's velocity where the goal moves, as in
-//!    `track3d`, which is the controller's only feed-forward: it has none of acceleration); the
-//!    integral runs on altitude (and, with a smaller gain, on the
+//!    `track3d`, whose reference's acceleration, the second difference of the observation's
+//!    first two points ahead, is added as a feed-forward); the integral runs on altitude (and, with a smaller gain, on the
 //!    horizontal error, which a steady wind needs), only while the error is within
 //!    [`PidGains::integral_zone_z`] (horizontally [`PidGains::integral_zone_xy`]) and the
 //!    collective is not saturated in the error's direction (anti-windup), and its share of the
@@ -119,6 +119,8 @@ struct Layout {
     last_action: [usize; 4],
     /// The goal's velocity, where the goal moves (`track3d`).
     reference_velocity: Option<[usize; 3]>,
+    /// The errors to the reference's next two points ahead, where the observation has them.
+    reference_ahead: Option<([usize; 3], [usize; 3])>,
 }
 
 impl Layout {
@@ -152,6 +154,9 @@ impl Layout {
             angular_velocity: axes("angular_velocity_body_")?,
             last_action,
             reference_velocity: axes("reference_velocity_").ok(),
+            reference_ahead: axes("reference_error_t+1_")
+                .and_then(|one| Ok((one, axes("reference_error_t+2_")?)))
+                .ok(),
         })
     }
 }
@@ -252,6 +257,8 @@ pub struct Pid {
     layout: Layout,
     airframe: Airframe,
     worlds: Vec<WorldState>,
+    /// Time between the reference's points ahead in the observation, s (`track3d`).
+    ahead_step_s: f32,
 }
 
 /// Whether the controller flies the world `name`.
@@ -298,6 +305,7 @@ impl Pid {
             layout: Layout::of(&names, name.as_str())?,
             airframe: Airframe::nominal(&config.quad3d),
             worlds: Vec::new(),
+            ahead_step_s: config.track3d.future_step_s,
         })
     }
 
@@ -373,6 +381,15 @@ impl Pid {
                 state.integral[k] = state.integral[k].clamp(-limit, limit);
             }
             acc[k] = kp[k] * e[k] - kd[k] * v[k] + ki[k] * state.integral[k];
+        }
+        // A moving reference's acceleration, as the second difference of its points ahead
+        // (r(t + 2h) − 2·r(t + h) + r(t)) / h²: the feed-forward that keeps the error from
+        // growing with the curve's acceleration.
+        if let Some((one, two)) = &l.reference_ahead {
+            let (e1, e2, h2) = (read3(one), read3(two), self.ahead_step_s * self.ahead_step_s);
+            for k in 0..3 {
+                acc[k] += (e2[k] - 2.0 * e1[k] + e[k]) / h2;
+            }
         }
 
         // 2. Acceleration → thrust direction (tilt limited) and collective.
