@@ -791,3 +791,41 @@ fn eval_set_changes_the_world_and_refuses_what_the_network_depends_on() {
         assert_one_clear_line(&out, words);
     }
 }
+
+#[test]
+fn eval_reports_the_tracking_rmse_of_one_policy_at_two_periods_and_beats_the_pid() {
+    let zoo = Path::new(env!("CARGO_MANIFEST_DIR")).join("zoo");
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/track3d-ppo.toml");
+    let rmse = |args: &[&str], period: &str| -> f64 {
+        let out = bin()
+            .arg("eval")
+            .args(args)
+            .args(["--episodes", "16", "--json", "--quiet", "--set"])
+            .arg(format!("track3d.period_s={period}"))
+            .output()
+            .unwrap();
+        assert_ok(&out);
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["success_rate"].as_f64(), Some(1.0), "{v}");
+        v["position_rmse_m"].as_f64().unwrap()
+    };
+    let policy = zoo.join("track3d-ppo.safetensors");
+    let policy = policy.to_str().unwrap();
+    let pid = ["--controller", "pid", "--config", config.to_str().unwrap()];
+    for (period, goal) in [("15", 0.03), ("5.5", 0.08)] {
+        let (learned, classical) = (rmse(&[policy], period), rmse(&pid, period));
+        assert!(learned <= goal, "{period} s: RMSE {learned} m");
+        assert!(
+            learned < classical,
+            "{period} s: {learned} m vs the PID's {classical} m"
+        );
+    }
+    // The number of points ahead is part of the observation, so it is refused.
+    let out = bin()
+        .arg("eval")
+        .arg(policy)
+        .args(["--episodes", "2", "--set", "track3d.future_points=5"])
+        .output()
+        .unwrap();
+    assert_one_clear_line(&out, &["track3d.future_points", "observation"]);
+}

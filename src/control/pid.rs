@@ -386,7 +386,11 @@ impl Pid {
         // (r(t + 2h) − 2·r(t + h) + r(t)) / h²: the feed-forward that keeps the error from
         // growing with the curve's acceleration.
         if let Some((one, two)) = &l.reference_ahead {
-            let (e1, e2, h2) = (read3(one), read3(two), self.ahead_step_s * self.ahead_step_s);
+            let (e1, e2, h2) = (
+                read3(one),
+                read3(two),
+                self.ahead_step_s * self.ahead_step_s,
+            );
             for k in 0..3 {
                 acc[k] += (e2[k] - 2.0 * e1[k] + e[k]) / h2;
             }
