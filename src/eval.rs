@@ -4,7 +4,9 @@ use crate::config::Config;
 use crate::parallel::Lanes;
 use crate::policy::ActorCritic;
 use crate::progress::Progress;
-use crate::worlds::{make_world, ActionSpace, EpisodeRecord, Info, Outcome, TrackingStats, VecEnv};
+use crate::worlds::{
+    make_world, ActionSpace, EpisodeRecord, Info, Outcome, TouchdownStats, TrackingStats, VecEnv,
+};
 use candle_core::Result;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -83,6 +85,8 @@ pub struct EpisodeResult {
     pub final_distance: Option<f32>,
     /// How closely the episode followed its reference, for worlds that have one (`track3d`).
     pub tracking: Option<TrackingStats>,
+    /// The episode's last touchdown, for worlds that land (`delivery3d`).
+    pub touchdown: Option<TouchdownStats>,
 }
 
 impl EpisodeResult {
@@ -98,6 +102,7 @@ impl EpisodeResult {
             targets: r.targets,
             final_distance: last.distance,
             tracking: last.tracking,
+            touchdown: last.touchdown,
         }
     }
 }
@@ -145,6 +150,19 @@ pub struct EvalReport {
     /// Mean speed flown after settling, m/s.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mean_speed_mps: Option<f64>,
+    /// Median speed at touchdown over the episodes that touched down, m/s (worlds that land:
+    /// `delivery3d`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub median_touchdown_speed_mps: Option<f64>,
+    /// Median horizontal distance of those touchdowns from the pad's centre, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub median_touchdown_distance_m: Option<f64>,
+    /// Median speed at touchdown over the delivered episodes, m/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub median_delivered_touchdown_speed_mps: Option<f64>,
+    /// Median distance from the pad's centre over the delivered episodes, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub median_delivered_touchdown_distance_m: Option<f64>,
     /// Whether actions were deterministic.
     pub deterministic: bool,
     /// The evaluation seed.
@@ -330,6 +348,10 @@ pub fn summarise(results: &[EpisodeResult], opts: &EvalOptions) -> EvalReport {
             .into_iter()
             .reduce(f64::max),
         mean_speed_mps: mean_of(results, |t| t.mean_speed),
+        median_touchdown_speed_mps: median(touchdowns(results, false, |t| t.speed)),
+        median_touchdown_distance_m: median(touchdowns(results, false, |t| t.distance)),
+        median_delivered_touchdown_speed_mps: median(touchdowns(results, true, |t| t.speed)),
+        median_delivered_touchdown_distance_m: median(touchdowns(results, true, |t| t.distance)),
         deterministic: !opts.stochastic,
         seed: opts.seed,
     }
@@ -349,9 +371,26 @@ fn mean_of(results: &[EpisodeResult], field: fn(&TrackingStats) -> f32) -> Optio
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
+/// `field` of every episode's touchdown (only the delivered episodes' with `delivered`).
+fn touchdowns(
+    results: &[EpisodeResult],
+    delivered: bool,
+    field: fn(&TouchdownStats) -> f32,
+) -> Vec<f64> {
+    results
+        .iter()
+        .filter(|r| !delivered || r.outcome == Outcome::Delivered)
+        .filter_map(|r| r.touchdown.as_ref().map(|t| field(t) as f64))
+        .collect()
+}
+
 /// The median of `field` over the episodes that report tracking statistics.
 fn median_of(results: &[EpisodeResult], field: fn(&TrackingStats) -> f32) -> Option<f64> {
-    let mut v = tracked(results, field);
+    median(tracked(results, field))
+}
+
+/// The median of `v` (`None` when empty).
+fn median(mut v: Vec<f64>) -> Option<f64> {
     v.sort_by(f64::total_cmp);
     let n = v.len();
     match n {

@@ -24,6 +24,7 @@ WORLDS = (
     "mission3d",
     "waypoints3d",
     "track3d",
+    "delivery3d",
 )
 
 

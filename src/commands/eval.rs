@@ -197,17 +197,27 @@ pub fn run(args: EvalArgs) -> Result<()> {
                 speed
             );
         }
+        if let (Some(speed), Some(distance)) = (
+            report.median_touchdown_speed_mps,
+            report.median_touchdown_distance_m,
+        ) {
+            println!(
+                "  touchdowns: median speed {speed:.2} m/s, median distance from the pad's centre {:.1} cm",
+                100.0 * distance
+            );
+        }
     }
     Ok(())
 }
 
 /// The config sections `eval CHECKPOINT --set` may change: the worlds' own (physics, airframe,
 /// tasks, rewards, randomisation). The network, the algorithm and the run stay the checkpoint's.
-pub const WORLD_SECTIONS: [&str; 7] = [
+pub const WORLD_SECTIONS: [&str; 8] = [
     "landing2d",
     "targets2d",
     "quad3d",
     "track3d",
+    "delivery3d",
     "waypoints3d",
     "tailsitter",
     "randomize",

@@ -15,6 +15,7 @@ impl ValueEnum for EnvName {
             EnvName::Mission3d,
             EnvName::Waypoints3d,
             EnvName::Track3d,
+            EnvName::Delivery3d,
         ]
     }
 
@@ -27,6 +28,7 @@ impl ValueEnum for EnvName {
             EnvName::Mission3d => "quadrotor: take off, then fly past obstacles",
             EnvName::Waypoints3d => "quadrotor or tailsitter: target-to-target flight",
             EnvName::Track3d => "quadrotor: follow a figure-eight (or another reference)",
+            EnvName::Delivery3d => "quadrotor: take off, fly past obstacles, land on a pad",
         };
         Some(PossibleValue::new(self.as_str()).help(help))
     }

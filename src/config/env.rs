@@ -22,6 +22,9 @@ pub enum EnvName {
     Waypoints3d,
     /// The quadrotor follows a moving reference (a figure-eight by default).
     Track3d,
+    /// The quadrotor takes off from a pad, flies past an obstacle layout drawn per episode and
+    /// lands on another pad.
+    Delivery3d,
 }
 
 impl EnvName {
@@ -35,6 +38,7 @@ impl EnvName {
             EnvName::Mission3d => "mission3d",
             EnvName::Waypoints3d => "waypoints3d",
             EnvName::Track3d => "track3d",
+            EnvName::Delivery3d => "delivery3d",
         }
     }
 }

@@ -10,6 +10,7 @@ use std::fmt;
 use std::path::Path;
 
 mod a2c;
+mod delivery3d;
 mod env;
 mod landing2d;
 pub mod limits;
@@ -27,6 +28,7 @@ mod train;
 mod waypoints3d;
 
 pub use a2c::*;
+pub use delivery3d::*;
 pub use env::*;
 pub use landing2d::*;
 pub use limits::WorldChecks;
@@ -87,6 +89,9 @@ pub struct Config {
     pub quad3d: Quad3dConfig,
     /// The reference trajectories of `track3d` (flown by the `[quad3d]` airframe).
     pub track3d: Track3dConfig,
+    /// The pads, obstacle layouts and landing rule of `delivery3d` (flown by the `[quad3d]`
+    /// airframe).
+    pub delivery3d: Delivery3dConfig,
     /// REINFORCE hyperparameters.
     pub reinforce: ReinforceConfig,
     /// A2C hyperparameters.
@@ -257,6 +262,7 @@ impl Config {
         let mut c = self.clone();
         c.quad3d.hover.air_start_fraction = 0.0;
         c.quad3d.mission.air_start_fraction = 0.0;
+        c.delivery3d.air_start_fraction = 0.0;
         c.track3d.train_shapes.clear();
         c.track3d.train_period_s = [0.0, 0.0];
         c
@@ -304,6 +310,8 @@ impl Config {
         self.quad3d.validate(&mut c);
         self.track3d
             .validate(&mut c, &self.quad3d, self.env.name == EnvName::Track3d);
+        self.delivery3d
+            .validate(&mut c, self.env.name == EnvName::Delivery3d);
         self.waypoints3d.validate(&mut c);
         self.tailsitter.validate(&mut c);
         self.reinforce.validate(&mut c);

@@ -271,7 +271,8 @@ impl Obstacle {
         }
     }
 
-    fn sizes(&self) -> Vec<f32> {
+    /// The obstacle's sizes (half extents, or radius and half height), m.
+    pub(crate) fn sizes(&self) -> Vec<f32> {
         match self {
             Obstacle::Box { half_extents, .. } => half_extents.to_vec(),
             Obstacle::Sphere { radius, .. } => vec![*radius],

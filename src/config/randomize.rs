@@ -182,11 +182,12 @@ impl RandomizeConfig {
                 | EnvName::Mission3d
                 | EnvName::Waypoints3d
                 | EnvName::Track3d
+                | EnvName::Delivery3d
         );
         c.check(three_d || !self.enabled(), "randomize", || {
             format!(
                 "randomisation applies to the 3D worlds (hover3d, navigate3d, mission3d, \
-                 waypoints3d, track3d), not to {}",
+                 waypoints3d, track3d, delivery3d), not to {}",
                 world.as_str()
             )
         });

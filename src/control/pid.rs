@@ -82,6 +82,10 @@ pub struct PidGains {
     /// Share of the rotors' thrust range the yaw damping may use (yaw is the weakest axis and
     /// the least needed).
     pub yaw_share: f32,
+    /// Fastest descent the position loop asks for, m/s: the vertical term is k_d·(v* − v) with
+    /// v* = (k_p/k_d)·e clamped below at −max_descent_speed (so a landing touches down gently;
+    /// climbs are not limited).
+    pub max_descent_speed: f32,
 }
 
 impl Default for PidGains {
@@ -104,6 +108,7 @@ impl Default for PidGains {
             max_integral_att: 20.0,
             k_yaw_rate: 4.0,
             yaw_share: 0.2,
+            max_descent_speed: 0.2,
         }
     }
 }
@@ -265,7 +270,11 @@ pub struct Pid {
 pub fn flies(name: EnvName) -> bool {
     matches!(
         name,
-        EnvName::Hover3d | EnvName::Navigate3d | EnvName::Mission3d | EnvName::Track3d
+        EnvName::Hover3d
+            | EnvName::Navigate3d
+            | EnvName::Mission3d
+            | EnvName::Track3d
+            | EnvName::Delivery3d
     )
 }
 
@@ -295,7 +304,7 @@ impl Pid {
         let name = config.env.name;
         if !flies(name) {
             bail!(
-                "--controller pid flies the quadrotor tasks hover3d, navigate3d, mission3d and track3d, not {}",
+                "--controller pid flies the quadrotor tasks hover3d, navigate3d, mission3d, track3d and delivery3d, not {}",
                 config.world_label()
             );
         }
@@ -373,14 +382,21 @@ impl Pid {
         let cap = [g.max_integral_xy, g.max_integral_xy, g.max_integral_z];
         let zone = [g.integral_zone_xy, g.integral_zone_xy, g.integral_zone_z];
         let mut acc = [0.0f32; 3];
+        // A descent held to max_descent_speed winds nothing up: its error is meant to last.
+        let descent = (g.kp_z / g.kd_z) * e[2];
+        let limiting_descent = descent < -g.max_descent_speed;
         for k in 0..3 {
-            let winding_up_z = k == 2 && (state.saturated as f32) * e[2] > 0.0;
+            let winding_up_z =
+                k == 2 && ((state.saturated as f32) * e[2] > 0.0 || limiting_descent);
             if ki[k] > 0.0 && e[k].abs() < zone[k] && !winding_up_z {
                 state.integral[k] += e[k] * af.dt;
                 let limit = cap[k] / ki[k];
                 state.integral[k] = state.integral[k].clamp(-limit, limit);
             }
             acc[k] = kp[k] * e[k] - kd[k] * v[k] + ki[k] * state.integral[k];
+        }
+        if limiting_descent {
+            acc[2] += g.kd_z * (-g.max_descent_speed - descent);
         }
         // A moving reference's acceleration, as the second difference of its points ahead
         // (r(t + 2h) − 2·r(t + h) + r(t)) / h²: the feed-forward that keeps the error from

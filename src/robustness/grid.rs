@@ -155,6 +155,7 @@ pub fn perturbs(name: EnvName) -> bool {
             | EnvName::Mission3d
             | EnvName::Waypoints3d
             | EnvName::Track3d
+            | EnvName::Delivery3d
     )
 }
 

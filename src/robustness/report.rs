@@ -162,6 +162,7 @@ mod tests {
             targets: 0,
             final_distance: Some(d),
             tracking: None,
+            touchdown: None,
         }
     }
 

@@ -44,11 +44,15 @@ pub enum Outcome {
     Timeout,
     /// Followed a moving reference to the end of the episode, closely enough (`track3d`).
     Tracked,
+    /// Touched down gently on the destination pad and stayed there (`delivery3d`).
+    Delivered,
+    /// Touched down gently, but away from the destination pad (`delivery3d`).
+    LandedOffPad,
 }
 
 impl Outcome {
     /// Every outcome, in the order reports list them.
-    pub const ALL: [Outcome; 8] = [
+    pub const ALL: [Outcome; 10] = [
         Outcome::Landed,
         Outcome::Crashed,
         Outcome::OutOfBounds,
@@ -57,6 +61,8 @@ impl Outcome {
         Outcome::Reached,
         Outcome::Timeout,
         Outcome::Tracked,
+        Outcome::Delivered,
+        Outcome::LandedOffPad,
     ];
 
     /// Snake-case name used in reports and JSON.
@@ -70,6 +76,8 @@ impl Outcome {
             Outcome::Reached => "reached",
             Outcome::Timeout => "timeout",
             Outcome::Tracked => "tracked",
+            Outcome::Delivered => "delivered",
+            Outcome::LandedOffPad => "landed_off_pad",
         }
     }
 }
@@ -91,6 +99,24 @@ pub struct Info {
     /// How closely a moving reference was followed, on the last step of an episode of a world
     /// that has one (`track3d`).
     pub tracking: Option<TrackingStats>,
+    /// The episode's last touchdown, on the last step of an episode of a world that lands
+    /// (`delivery3d`).
+    pub touchdown: Option<TouchdownStats>,
+}
+
+/// How a vehicle touched down: its speed and tilt at the contact and where.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct TouchdownStats {
+    /// Speed, m/s.
+    pub speed: f32,
+    /// Downward speed, m/s.
+    pub vertical_speed: f32,
+    /// Horizontal speed, m/s.
+    pub horizontal_speed: f32,
+    /// Tilt from upright, degrees.
+    pub tilt_deg: f32,
+    /// Horizontal distance from the pad's centre, m.
+    pub distance: f32,
 }
 
 /// How closely one episode followed its reference, measured after its settling time.

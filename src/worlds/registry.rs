@@ -64,6 +64,7 @@ pub fn kind(name: EnvName) -> &'static WorldKind {
         EnvName::Mission3d => &quad3d::mission::KIND,
         EnvName::Waypoints3d => &waypoints3d::KIND,
         EnvName::Track3d => &quad3d::track::KIND,
+        EnvName::Delivery3d => &quad3d::delivery::KIND,
     }
 }
 
@@ -77,7 +78,7 @@ mod tests {
     use super::*;
 
     /// Every world kind, by its configs' name.
-    const ALL: [&str; 7] = [
+    const ALL: [&str; 8] = [
         "landing2d",
         "targets2d",
         "hover3d",
@@ -85,6 +86,7 @@ mod tests {
         "mission3d",
         "waypoints3d",
         "track3d",
+        "delivery3d",
     ];
 
     fn config_of(name: &str) -> Config {

@@ -365,15 +365,7 @@ class View3D {
     scene.add(new T.Box3Helper(new T.Box3(bmin, bmax), 0xcc8888));
     if (sc.target_min) scene.add(new T.Box3Helper(new T.Box3(new T.Vector3(...sc.target_min), new T.Vector3(...sc.target_max)), 0x99bb99));
     // obstacles
-    const grey = new T.MeshStandardMaterial({ color: 0x8a8f99, roughness: 0.8 });
-    for (const o of sc.obstacles || []) {
-      let m;
-      if (o.shape === "box") m = new T.Mesh(new T.BoxGeometry(2 * o.half_extents[0], 2 * o.half_extents[1], 2 * o.half_extents[2]), grey);
-      else if (o.shape === "sphere") m = new T.Mesh(new T.SphereGeometry(o.radius, 24, 16), grey);
-      else if (o.shape === "cylinder") { m = new T.Mesh(new T.CylinderGeometry(o.radius, o.radius, 2 * o.half_height, 24), grey); m.rotation.x = Math.PI / 2; }
-      else if (o.shape === "capsule") { m = new T.Mesh(new T.CapsuleGeometry(o.radius, 2 * o.half_height, 8, 16), grey); m.rotation.x = Math.PI / 2; }
-      if (m) { m.position.set(...o.centre); scene.add(m); }
-    }
+    for (const o of sc.obstacles || []) { const m = this.obstacleMesh(o); if (m) scene.add(m); }
     this.targets = new T.Group(); scene.add(this.targets);
     // trail, shadow and drop line
     this.trailGeom = new T.BufferGeometry();
@@ -453,6 +445,18 @@ class View3D {
     el.addEventListener("wheel", (e) => { e.preventDefault(); this.dist = Math.min(Math.max(this.dist * Math.exp(e.deltaY * 0.001), 0.3), 60); this.p.render(); }, { passive: false });
   }
 
+  obstacleMesh(o) {
+    const T = window.THREE;
+    const grey = this.grey || (this.grey = new T.MeshStandardMaterial({ color: 0x8a8f99, roughness: 0.8 }));
+    let m;
+    if (o.shape === "box") m = new T.Mesh(new T.BoxGeometry(2 * o.half_extents[0], 2 * o.half_extents[1], 2 * o.half_extents[2]), grey);
+    else if (o.shape === "sphere") m = new T.Mesh(new T.SphereGeometry(o.radius, 24, 16), grey);
+    else if (o.shape === "cylinder") { m = new T.Mesh(new T.CylinderGeometry(o.radius, o.radius, 2 * o.half_height, 24), grey); m.rotation.x = Math.PI / 2; }
+    else if (o.shape === "capsule") { m = new T.Mesh(new T.CapsuleGeometry(o.radius, 2 * o.half_height, 8, 16), grey); m.rotation.x = Math.PI / 2; }
+    if (m) m.position.set(...o.centre);
+    return m;
+  }
+
   episodeChanged() {
     const T = window.THREE, e = this.p.episode, sc = this.p.scene;
     const pos = new Float32Array(e.frames * 3 + 3);
@@ -469,6 +473,19 @@ class View3D {
       this.targets.add(new T.Line(g, new T.LineBasicMaterial({ color: 0xe07000 })));
       this.refMarker = new T.Mesh(new T.SphereGeometry(0.03, 16, 12), new T.MeshStandardMaterial({ color: 0xe07000 }));
       this.targets.add(this.refMarker);
+    }
+    // A delivery (delivery3d): this episode's obstacles, the two pads, and where it touched down.
+    if (e.geometry.obstacles) e.geometry.obstacles.forEach((o) => { const m = this.obstacleMesh(o); if (m) this.targets.add(m); });
+    if (e.geometry.pads) {
+      e.geometry.pads.forEach((p, i) => {
+        const m = new T.Mesh(new T.CircleGeometry(e.geometry.pad_radius, 32), new T.MeshBasicMaterial({ color: i ? 0x2ca02c : 0x888888, transparent: true, opacity: 0.6 }));
+        m.position.set(p[0], p[1], 0.003); this.targets.add(m);
+      });
+      const j = e.frames - 1, good = e.outcome === "delivered";
+      if (["delivered", "crashed", "landed_off_pad"].includes(e.outcome) && e.ch.z[j] < 0.2) {
+        const m = new T.Mesh(new T.RingGeometry(0.04, 0.07, 24), new T.MeshBasicMaterial({ color: good ? 0x1a7f1a : 0xd62728 }));
+        m.position.set(e.ch.x[j], e.ch.y[j], 0.006); this.targets.add(m);
+      }
     }
     const list = e.geometry.reference ? [] : e.geometry.goals || e.visited || [];
     list.forEach((t, i) => {

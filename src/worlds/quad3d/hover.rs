@@ -24,6 +24,7 @@ pub fn hover3d_task(cfg: &Quad3dConfig) -> TaskSpec {
             air_fraction: h.air_start_fraction,
         },
         tracking: None,
+        delivery: None,
     }
 }
 

@@ -29,6 +29,7 @@ pub fn mission3d_task(cfg: &Quad3dConfig) -> TaskSpec {
             air_fraction: m.air_start_fraction,
         },
         tracking: None,
+        delivery: None,
     }
 }
 

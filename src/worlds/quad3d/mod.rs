@@ -40,12 +40,15 @@
 //! the time limit the episode is truncated: `reached` (a success) when the drone has been within
 //! `success_radius` of the final target for the last `success_hold_s`, else `timeout`.
 
+pub mod delivery;
 pub mod hover;
+pub mod layout;
 pub mod mission;
 pub mod navigate;
 pub mod reference;
 pub mod track;
 
+pub use delivery::{delivery3d, delivery3d_task};
 pub use hover::{hover3d, hover3d_task};
 pub use mission::{mission3d, mission3d_task};
 pub use navigate::{navigate3d, navigate3d_task};
@@ -60,10 +63,12 @@ use super::vehicles::fleet::Fleet;
 use super::vehicles::quadrotor::{QuadState, Quadrotor};
 use super::view::numbered;
 use super::{
-    ActionSpace, Outcome, ReplayView, Step, StepEnd, TrackingStats, TrajectoryPlot, ViewSample,
-    World, WorldKind,
+    ActionSpace, Outcome, ReplayView, Step, StepEnd, TouchdownStats, TrackingStats, TrajectoryPlot,
+    ViewSample, World, WorldKind,
 };
-use crate::config::{Config, EnvName, Obstacle, Quad3dConfig, RandomizeConfig, Track3dConfig};
+use crate::config::{
+    Config, Delivery3dConfig, EnvName, Obstacle, Quad3dConfig, RandomizeConfig, Track3dConfig,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rapier3d::prelude::*;
@@ -110,6 +115,9 @@ struct Drone {
     at_contact: Option<QuadState>,
     /// The rotor commands held over the current control step (after the rotors' limits).
     held: [f32; 4],
+    /// While [`QuadSim::watch_ground`] is on: the state just before the physics step of the
+    /// current control step in which a new ground contact began.
+    before_ground: Option<QuadState>,
 }
 
 impl Drone {
@@ -131,6 +139,7 @@ impl Drone {
             vehicle,
             disturbance,
             at_contact: None,
+            before_ground: None,
         };
         (drone, body)
     }
@@ -143,6 +152,8 @@ impl Drone {
 pub struct QuadSim {
     fleet: Fleet,
     drones: Vec<Drone>,
+    /// Whether each physics step records the state before a new ground contact (landings).
+    watch_ground: bool,
 }
 
 impl QuadSim {
@@ -177,6 +188,7 @@ impl QuadSim {
         QuadSim {
             fleet: Fleet::new(cfg.gravity, cfg.physics_hz, obstacles, vec![body]),
             drones: vec![drone],
+            watch_ground: false,
         }
     }
 
@@ -193,6 +205,7 @@ impl QuadSim {
         QuadSim {
             fleet: Fleet::new(cfg.gravity, cfg.physics_hz, obstacles, bodies),
             drones,
+            watch_ground: false,
         }
     }
 
@@ -299,6 +312,19 @@ impl QuadSim {
         self.drones[i].at_contact.is_some()
     }
 
+    /// Records, from now on, each drone's state just before a new ground contact
+    /// ([`QuadSim::ground_contact`]): what a landing is judged on. Costs two contact look-ups
+    /// per drone and physics step.
+    pub fn watch_ground(&mut self) {
+        self.watch_ground = true;
+    }
+
+    /// With [`QuadSim::watch_ground`]: drone `i`'s state just before the physics step in which
+    /// it began touching the ground, when that happened in the control step just flown.
+    pub fn ground_contact(&self, i: usize) -> Option<QuadState> {
+        self.drones[i].before_ground
+    }
+
     /// [`QuadSim::step_all`], charging its forces, physics and contact look-ups to `times`.
     pub fn step_all_timed(&mut self, rpm_cmds: &[[f32; 4]], mut times: Option<&mut StepTimes>) {
         let mut laps = Laps::start(times.is_some());
@@ -306,10 +332,18 @@ impl QuadSim {
         let dt = self.fleet.dt();
         for (d, &cmd) in self.drones.iter_mut().zip(rpm_cmds) {
             d.at_contact = None;
+            d.before_ground = None;
             d.held = d.vehicle.limit_commands(cmd);
         }
         let mut flying = self.drones.len();
+        let mut before: Vec<Option<QuadState>> = Vec::new();
         for _ in 0..self.substeps() {
+            if self.watch_ground {
+                before.clear();
+                before.extend((0..self.drones.len()).map(|i| {
+                    (!self.fleet.touching_ground(i)).then(|| QuadState::of(self.fleet.body(i)))
+                }));
+            }
             for (i, d) in self.drones.iter_mut().enumerate() {
                 if d.at_contact.is_some() {
                     continue;
@@ -323,6 +357,13 @@ impl QuadSim {
             laps.lap(&mut t.forces);
             self.fleet.step();
             laps.lap(&mut t.physics);
+            if self.watch_ground {
+                for (i, d) in self.drones.iter_mut().enumerate() {
+                    if d.before_ground.is_none() && self.fleet.touching_ground(i) {
+                        d.before_ground = before[i];
+                    }
+                }
+            }
             for (i, d) in self.drones.iter_mut().enumerate() {
                 if d.at_contact.is_none() && self.fleet.touching_obstacle(i) {
                     d.at_contact = Some(QuadState::of(self.fleet.body(i)));
@@ -391,6 +432,9 @@ pub struct TaskSpec {
     /// A tracking task's reference trajectories: the goal is then r(t), drawn per episode, and
     /// the observation also carries the reference's velocity and points ahead.
     pub tracking: Option<Track3dConfig>,
+    /// A delivery task's layouts and landing rule: each episode draws its pad and obstacles
+    /// (rebuilding the scene; such a world flies one drone) and ends on the pad.
+    pub delivery: Option<Delivery3dConfig>,
 }
 
 /// Start distributions.
@@ -430,6 +474,16 @@ struct Episode {
     reference: Option<Reference>,
     /// A tracking task's error sums after the settling time.
     tracked: TrackingSums,
+    /// A delivery's layout, and its goals (above the start pad, above the destination pad, on
+    /// it); empty for other tasks, which fly the task's goals.
+    layout: Option<layout::Layout>,
+    goals: Vec<Vector>,
+    /// A delivery's progress: whether the drone has left the ground, its touchdown, the control
+    /// steps it has stayed on the pad since, and its state one control step before.
+    airborne: bool,
+    touchdown: Option<TouchdownStats>,
+    on_pad: u32,
+    previous: Option<QuadState>,
 }
 
 /// Running sums of a tracking episode's error and speed.
@@ -494,6 +548,12 @@ impl Quad3d {
                 within: 0,
                 reference: None,
                 tracked: TrackingSums::default(),
+                layout: None,
+                goals: Vec::new(),
+                airborne: false,
+                touchdown: None,
+                on_pad: 0,
+                previous: None,
             })
             .collect();
         let mut w = Quad3d {
@@ -556,8 +616,23 @@ impl Quad3d {
         let e = &self.episodes[i];
         match &e.reference {
             Some(r) => r.position(self.time_of(e)),
-            None => self.task.goals[e.goal_index],
+            None => self.goals_of(i)[e.goal_index],
         }
+    }
+
+    /// Drone `i`'s goals in order: its episode's (a delivery) or the task's.
+    fn goals_of(&self, i: usize) -> &[Vector] {
+        let e = &self.episodes[i];
+        if e.goals.is_empty() {
+            &self.task.goals
+        } else {
+            &e.goals
+        }
+    }
+
+    /// Drone 0's delivery layout, for a delivery task.
+    pub fn layout(&self) -> Option<&layout::Layout> {
+        self.episodes[0].layout.as_ref()
     }
 
     /// The velocity of drone `i`'s goal (zero unless it tracks a reference), m/s.
@@ -614,6 +689,10 @@ impl Quad3d {
         e.steps = 0;
         e.within = 0;
         e.tracked = TrackingSums::default();
+        e.airborne = false;
+        e.touchdown = None;
+        e.on_pad = 0;
+        e.previous = None;
         self.advance_goal(i);
         self.write_obs(i, obs);
     }
@@ -640,11 +719,34 @@ impl Quad3d {
             }
         }
         self.episodes[i].reference = reference;
+        if let Some(spec) = &self.task.delivery {
+            self.draw_layout(i, spec.clone(), &mut rng);
+        }
         self.episodes[i].domain.draw(seed);
         self.restart(i, p, q, v, obs);
         if let Some(t) = self.times.as_mut() {
             laps.lap(&mut t.resets);
         }
+    }
+
+    /// Draws drone `i`'s delivery layout from `rng` and rebuilds its scene with it (a delivery
+    /// world flies one drone). Should no draw leave a clear path (the config's check draws with
+    /// seed 0, other seeds may differ), the episode flies the fixed obstacles alone.
+    fn draw_layout(&mut self, i: usize, spec: Delivery3dConfig, rng: &mut ChaCha8Rng) {
+        assert_eq!(self.episodes.len(), 1, "a delivery world flies one drone");
+        let l = layout::draw(&spec, rng).unwrap_or_else(|_| layout::Layout {
+            start: Vector::ZERO,
+            pad: Vector::new(spec.pad_distance[0], 0.0, 0.0),
+            obstacles: spec.obstacles.clone(),
+        });
+        let rest = Vector::new(0.0, 0.0, self.rest_height());
+        self.sim = QuadSim::new(&self.cfg, &l.obstacles, rest, Rotation::IDENTITY);
+        self.sim.watch_ground();
+        let up = Vector::new(0.0, 0.0, spec.cruise_height);
+        let e = &mut self.episodes[i];
+        let landing = Vector::new(0.0, 0.0, -spec.landing_depth);
+        e.goals = vec![l.start + up, l.pad + up, l.pad + landing];
+        e.layout = Some(l);
     }
 
     /// Draws a start from the task's spawn distribution.
@@ -700,12 +802,12 @@ impl Quad3d {
 
     fn advance_goal(&mut self, i: usize) {
         let p = self.sim.state_of(i).position;
-        let e = &mut self.episodes[i];
-        while e.goal_index + 1 < self.task.goals.len()
-            && (self.task.goals[e.goal_index] - p).length() <= self.task.switch_radius
-        {
-            e.goal_index += 1;
+        let mut k = self.episodes[i].goal_index;
+        let goals = self.goals_of(i);
+        while k + 1 < goals.len() && (goals[k] - p).length() <= self.task.switch_radius {
+            k += 1;
         }
+        self.episodes[i].goal_index = k;
     }
 
     fn write_obs(&mut self, i: usize, obs: &mut [f32]) {
@@ -735,8 +837,74 @@ impl Quad3d {
             }
         }
         if self.task.goals.len() > 1 {
-            obs[obs.len() - 1] = (self.task.goals.len() - 1 - e.goal_index) as f32;
+            let left = self.goals_of(i).len() - 1 - self.episodes[i].goal_index;
+            obs[obs.len() - 1] = left as f32;
         }
+    }
+
+    /// A delivery's landing rule for drone `i` in state `s` after its control step: `Delivered`
+    /// once it has stayed on the pad for `hold_s` after a gentle touchdown near its centre,
+    /// `Crashed` for a touchdown too fast or too tilted, `LandedOffPad` for a gentle one away
+    /// from the pad (or sliding off it); `None` meanwhile and for other tasks. A touchdown's
+    /// speed and tilt are the drone's just before the physics step of the contact, its distance
+    /// from the pad's centre the one at the end of the control step.
+    fn judge_landing(&mut self, i: usize, s: QuadState) -> Option<Outcome> {
+        let spec = self.task.delivery.as_ref()?;
+        let rest = self.rest_height();
+        let touching = self.sim.fleet().touching_ground(i);
+        let contact = self.sim.ground_contact(i);
+        let e = &mut self.episodes[i];
+        let pad = e.layout.as_ref().map_or(Vector::ZERO, |l| l.pad);
+        if s.position.z > rest + 0.1 {
+            e.airborne = true;
+        }
+        if !e.airborne {
+            return None;
+        }
+        let off = (s.position.x - pad.x).hypot(s.position.y - pad.y);
+        if contact.is_some() || (touching && e.touchdown.is_none()) {
+            // A new touchdown: judged on the state just before the contact.
+            let c = contact.unwrap_or(s);
+            let (v, tilt) = (c.velocity, c.tilt());
+            e.touchdown = Some(TouchdownStats {
+                speed: v.length(),
+                vertical_speed: -v.z,
+                horizontal_speed: v.x.hypot(v.y),
+                tilt_deg: tilt.to_degrees(),
+                distance: off,
+            });
+            e.on_pad = 0;
+            let gentle = -v.z <= spec.max_vertical_speed
+                && v.x.hypot(v.y) <= spec.max_horizontal_speed
+                && tilt <= spec.max_tilt_deg.to_radians();
+            if !gentle {
+                return Some(Outcome::Crashed);
+            }
+        }
+        if !touching {
+            // Off the ground (again): the next contact is judged afresh.
+            e.on_pad = 0;
+            return None;
+        }
+        if off > spec.touchdown_radius {
+            return Some(Outcome::LandedOffPad);
+        }
+        e.on_pad += 1;
+        let hold = (spec.hold_s * self.cfg.control_hz as f32).round() as u32;
+        (e.on_pad > hold).then_some(Outcome::Delivered)
+    }
+
+    /// The reward per control step of drone `i` sitting on its final goal, every term at its
+    /// best: what a delivery pays for each step of the episode it no longer flies.
+    fn full_rate(&self, i: usize) -> f32 {
+        let r = &self.cfg.reward;
+        r.position
+            + r.altitude
+            + r.smoothness
+            + r.clearance
+            + r.control
+            + r.precision
+            + r.stage * (self.goals_of(i).len() - 1) as f32
     }
 
     /// Drone `i`'s reward terms of its current state, in [`REWARD_TERMS`] order, weighted.
@@ -810,7 +978,7 @@ impl Quad3d {
         let s = self.sim.state_of(i);
         let p = s.position;
         let out = p.cmplt(self.task.bounds_min).any() || p.cmpgt(self.task.bounds_max).any();
-        let terminal = if collided {
+        let mut terminal = if collided {
             Some(Outcome::Collided)
         } else if out {
             Some(Outcome::OutOfBounds)
@@ -819,9 +987,13 @@ impl Quad3d {
         } else {
             None
         };
+        if terminal.is_none() {
+            terminal = self.judge_landing(i, s);
+        }
+        self.episodes[i].previous = Some(s);
         let last = match self.task.tracking {
             Some(_) => self.goal_of(i),
-            None => *self.task.goals.last().expect("a task has a goal"),
+            None => *self.goals_of(i).last().expect("a task has a goal"),
         };
         let now = self.time_of(&self.episodes[i]);
         let e = &mut self.episodes[i];
@@ -840,6 +1012,7 @@ impl Quad3d {
                 let stats = (e.tracked.samples > 0).then(|| e.tracked.stats());
                 (stats.is_some_and(|s| s.rmse <= spec.success_rmse), stats)
             }
+            None if self.task.delivery.is_some() => (false, None),
             None => (e.within >= self.hold_steps, None),
         };
         let success_outcome = if tracking.is_some() {
@@ -854,12 +1027,23 @@ impl Quad3d {
                 Outcome::Timeout
             }
         });
-        let mut info = end.info(end.truncated && held, 0);
+        let delivered = end.outcome == Some(Outcome::Delivered);
+        let mut info = end.info((end.truncated && held) || delivered, 0);
         info.distance = Some((last - p).length());
         if end.ended() {
             info.tracking = tracking;
+            info.touchdown = e.touchdown;
         }
+        let remaining = self.task.max_steps.saturating_sub(e.steps);
         self.reward_terms_of(i, &mut info.terms);
+        if delivered {
+            let bonus = self
+                .task
+                .delivery
+                .as_ref()
+                .map_or(0.0, |d| d.delivered_bonus);
+            info.terms[6] += remaining as f32 * self.full_rate(i) + bonus;
+        }
         laps.lap(&mut t.rules);
         self.write_obs(i, obs);
         laps.lap(&mut t.observation);
@@ -948,11 +1132,12 @@ impl WorldGroup for Quad3d {
 type BuildTask = fn(&Config) -> TaskSpec;
 
 /// The quadrotor tasks by world name: the worlds this module builds.
-const TASKS: [(EnvName, BuildTask); 4] = [
+const TASKS: [(EnvName, BuildTask); 5] = [
     (EnvName::Hover3d, |c| hover3d_task(&c.quad3d)),
     (EnvName::Navigate3d, |c| navigate3d_task(&c.quad3d)),
     (EnvName::Mission3d, |c| mission3d_task(&c.quad3d)),
     (EnvName::Track3d, track3d_task),
+    (EnvName::Delivery3d, delivery3d_task),
 ];
 
 impl Quad3d {
@@ -1087,9 +1272,18 @@ impl ReplayView for Quad3d {
                     .collect();
                 json!({ "reference": points, "shape": r.shape().as_str(), "period_s": r.period() })
             }
-            None => json!({
-                "goals": self.task.goals.iter().map(|g| g.to_array()).collect::<Vec<_>>()
-            }),
+            None => match (self.layout(), &self.task.delivery) {
+                (Some(l), Some(spec)) => json!({
+                    "goals": self.goals_of(0).iter().map(|g| g.to_array()).collect::<Vec<_>>(),
+                    "pads": [l.start.to_array(), l.pad.to_array()],
+                    "pad_radius": spec.pad_radius,
+                    "touchdown_radius": spec.touchdown_radius,
+                    "obstacles": l.obstacles,
+                }),
+                _ => json!({
+                    "goals": self.task.goals.iter().map(|g| g.to_array()).collect::<Vec<_>>()
+                }),
+            },
         }
     }
 

@@ -24,6 +24,7 @@ pub fn navigate3d_task(cfg: &Quad3dConfig) -> TaskSpec {
             jitter: n.start_jitter,
         },
         tracking: None,
+        delivery: None,
     }
 }
 

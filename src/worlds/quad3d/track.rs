@@ -29,6 +29,7 @@ pub fn track3d_task(config: &Config) -> TaskSpec {
             jitter: t.start_jitter,
         },
         tracking: Some(t.clone()),
+        delivery: None,
     }
 }
 

@@ -1,0 +1,167 @@
+//! `[delivery3d]`: the whole delivery of the quadrotor — take off from a start pad, fly past an
+//! obstacle layout drawn per episode, land on a destination pad. Defaults are named here.
+
+use super::{Checker, Obstacle};
+use serde::{Deserialize, Serialize};
+
+/// `[delivery3d]`: one episode is one delivery with the `[quad3d]` airframe. The drone starts at
+/// rest on the start pad at the origin; the destination pad lies `pad_distance` away at a random
+/// bearing; `obstacle_count` obstacles (boxes, balls, pillars, capsules) stand between them, drawn
+/// per episode from its seed, redrawn until a path with `path_clearance` exists. The goal moves
+/// from `cruise_height` above the start pad to `cruise_height` above the destination pad, then
+/// down onto it. A touchdown within `touchdown_radius` of the pad's centre, no faster than
+/// `max_vertical_speed` and `max_horizontal_speed` and tilted no more than `max_tilt_deg`,
+/// followed by `hold_s` on the pad, is a delivery.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Delivery3dConfig {
+    /// Distance from the start pad to the destination pad, [min, max] m.
+    pub pad_distance: [f32; 2],
+    /// Radius of the pads as drawn, m.
+    pub pad_radius: f32,
+    /// A touchdown counts on the pad within this horizontal distance of its centre, m.
+    pub touchdown_radius: f32,
+    /// Largest vertical speed at touchdown, m/s.
+    pub max_vertical_speed: f32,
+    /// Largest horizontal speed at touchdown, m/s.
+    pub max_horizontal_speed: f32,
+    /// Largest tilt at touchdown, degrees.
+    pub max_tilt_deg: f32,
+    /// Time to stay on the pad after the touchdown, s.
+    pub hold_s: f32,
+    /// Height of the cruise waypoints above the pads, m.
+    pub cruise_height: f32,
+    /// Distance at which the goal moves on to the next waypoint, m.
+    pub switch_radius: f32,
+    /// The last goal lies this far below the pad's surface, so that the reward keeps growing
+    /// until the touchdown, m.
+    pub landing_depth: f32,
+    /// Paid once on a delivery, besides the rest of the episode at the full rate.
+    pub delivered_bonus: f32,
+    /// Number of obstacles per episode, [min, max].
+    pub obstacle_count: [usize; 2],
+    /// Size of an obstacle (radius, or half-width of a box), [min, max] m.
+    pub obstacle_size: [f32; 2],
+    /// Obstacles stand within this distance either side of the line between the pads, m.
+    pub corridor: f32,
+    /// No obstacle comes within this horizontal distance of either pad's centre, m.
+    pub pad_clearance: f32,
+    /// A path keeping this distance from every obstacle must join the two cruise points, m.
+    pub path_clearance: f32,
+    /// Extra fixed obstacles, in every episode (`[[delivery3d.obstacles]]`, as in
+    /// `[[quad3d.navigate.obstacles]]`).
+    pub obstacles: Vec<Obstacle>,
+    /// Training curriculum: this fraction of training episodes starts at rest in the air above
+    /// the start pad, z ∈ [0.25, 2] m (evaluation always starts on the start pad).
+    pub air_start_fraction: f32,
+    /// Episode length, s (truncation).
+    pub duration_s: f32,
+    /// The bounds reach the farthest pad distance plus this margin around the origin (up to 3 m
+    /// high), m.
+    pub bounds_margin: f32,
+}
+
+impl Default for Delivery3dConfig {
+    fn default() -> Self {
+        Delivery3dConfig {
+            pad_distance: [2.0, 5.0],
+            pad_radius: 0.2,
+            touchdown_radius: 0.1,
+            max_vertical_speed: 0.3,
+            max_horizontal_speed: 0.2,
+            max_tilt_deg: 10.0,
+            hold_s: 0.5,
+            cruise_height: 1.0,
+            switch_radius: 0.2,
+            landing_depth: 0.1,
+            delivered_bonus: 100.0,
+            obstacle_count: [2, 5],
+            obstacle_size: [0.1, 0.3],
+            corridor: 0.8,
+            pad_clearance: 0.5,
+            path_clearance: 0.2,
+            obstacles: Vec::new(),
+            air_start_fraction: 0.0,
+            duration_s: 25.0,
+            bounds_margin: 1.0,
+        }
+    }
+}
+
+/// Draws of a layout before the config is refused as having no clear path.
+pub const LAYOUT_DRAWS: usize = 100;
+
+impl Delivery3dConfig {
+    /// Checks the `[delivery3d]` ranges into `c`; `flown` (the run's world is `delivery3d`) adds
+    /// the checks that draw layouts: fixed obstacles clear of the pads, and a clear path found
+    /// within [`LAYOUT_DRAWS`] draws.
+    pub(super) fn validate(&self, c: &mut Checker, flown: bool) {
+        let [lo, hi] = self.pad_distance;
+        c.check(
+            lo > 0.0 && lo <= hi && hi.is_finite(),
+            "delivery3d.pad_distance",
+            || format!("expected [min, max] with 0 < min <= max, got [{lo}, {hi}]"),
+        );
+        c.positive("delivery3d.pad_radius", self.pad_radius as f64);
+        c.positive("delivery3d.touchdown_radius", self.touchdown_radius as f64);
+        c.positive(
+            "delivery3d.max_vertical_speed",
+            self.max_vertical_speed as f64,
+        );
+        c.positive(
+            "delivery3d.max_horizontal_speed",
+            self.max_horizontal_speed as f64,
+        );
+        c.positive("delivery3d.max_tilt_deg", self.max_tilt_deg as f64);
+        c.non_negative("delivery3d.hold_s", self.hold_s as f64);
+        c.positive("delivery3d.cruise_height", self.cruise_height as f64);
+        c.positive("delivery3d.switch_radius", self.switch_radius as f64);
+        c.non_negative("delivery3d.landing_depth", self.landing_depth as f64);
+        c.non_negative("delivery3d.delivered_bonus", self.delivered_bonus as f64);
+        let [n0, n1] = self.obstacle_count;
+        c.check(n0 <= n1 && n1 <= 64, "delivery3d.obstacle_count", || {
+            format!("expected [min, max] with min <= max <= 64, got [{n0}, {n1}]")
+        });
+        let [s0, s1] = self.obstacle_size;
+        c.check(
+            s0 > 0.0 && s0 <= s1 && s1.is_finite(),
+            "delivery3d.obstacle_size",
+            || format!("expected [min, max] with 0 < min <= max, got [{s0}, {s1}]"),
+        );
+        c.non_negative("delivery3d.corridor", self.corridor as f64);
+        c.non_negative("delivery3d.pad_clearance", self.pad_clearance as f64);
+        c.positive("delivery3d.path_clearance", self.path_clearance as f64);
+        c.unit(
+            "delivery3d.air_start_fraction",
+            self.air_start_fraction as f64,
+        );
+        c.positive("delivery3d.duration_s", self.duration_s as f64);
+        c.positive("delivery3d.bounds_margin", self.bounds_margin as f64);
+        for (i, o) in self.obstacles.iter().enumerate() {
+            c.check(
+                o.sizes().iter().all(|&s| s > 0.0),
+                "delivery3d.obstacles",
+                || format!("expected positive sizes, obstacle {i} has {:?}", o.sizes()),
+            );
+        }
+        if !flown || c.first.is_some() {
+            return;
+        }
+        use crate::worlds::quad3d::layout::{check_fixed, draw, LayoutError};
+        if let Err(e) = check_fixed(self) {
+            c.check(false, "delivery3d.obstacles", || e);
+            return;
+        }
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+        if let Err(LayoutError::NoClearPath) = draw(self, &mut rng) {
+            c.check(false, "delivery3d.obstacle_count", || {
+                format!(
+                    "no layout with a clear path of {} m between the pads in {LAYOUT_DRAWS} \
+                     draws; expected fewer or smaller obstacles, a wider corridor or a \
+                     smaller delivery3d.path_clearance",
+                    self.path_clearance
+                )
+            });
+        }
+    }
+}

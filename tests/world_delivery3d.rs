@@ -1,0 +1,143 @@
+//! The delivery world `delivery3d`: layouts drawn per episode (and flown: the range readings see
+//! them), the landing rule (delivered, crashed, landed off the pad), the touchdown report, the
+//! PID baseline delivering when nothing is in the way, and the config errors of a layout.
+
+use flightschool::config::Config;
+use flightschool::control::{Pid, PidGains};
+use flightschool::eval::{run_episodes_with, summarise, EvalOptions};
+use flightschool::worlds::quad3d::{delivery3d, Quad3d};
+use flightschool::worlds::{Outcome, ReplayView, Step, World};
+use rapier3d::prelude::Vector;
+
+fn config(sets: &[&str]) -> Config {
+    let mut overrides = vec!["env.name=delivery3d".to_string()];
+    overrides.extend(sets.iter().map(|s| s.to_string()));
+    Config::from_toml_str("", "delivery.toml", &overrides).unwrap()
+}
+
+/// Flies `w` with the constant action `a` until the episode ends (at most `steps` steps).
+fn fly(w: &mut Quad3d, a: [f32; 4], steps: usize) -> Option<Step> {
+    let mut obs = vec![0.0; World::obs_dim(w)];
+    (0..steps)
+        .map(|_| w.step(&a, &mut obs))
+        .find(|s| s.terminated || s.truncated)
+}
+
+#[test]
+fn every_episode_draws_its_own_layout_and_the_scene_holds_it() {
+    let c = config(&[]);
+    let mut w = delivery3d(&c);
+    let mut obs = vec![0.0; World::obs_dim(&w)];
+    assert_eq!(w.observation_names().len(), obs.len());
+    let mut pads = Vec::new();
+    for seed in 0..5 {
+        w.reset(seed, &mut obs);
+        let l = w.layout().unwrap().clone();
+        pads.push(l.pad);
+        assert!((2.0..=5.0).contains(&l.pad.length()));
+        assert!(!l.obstacles.is_empty());
+        // The scene is this layout: the distance to its obstacles is the layout's.
+        let o = l.obstacles[0].centre();
+        let p = Vector::new(o[0], o[1], o[2]) + Vector::new(0.0, 0.0, 5.0);
+        let expected = flightschool::worlds::quad3d::layout::nearest(&l.obstacles, p);
+        assert!((w.sim().distance_to_obstacles(p) - expected).abs() < 1e-3);
+        // The first goal is above the start pad, the last on the destination pad.
+        assert!((w.goal() - Vector::new(0.0, 0.0, 1.0)).length() < 1e-6);
+        let g = w.episode_geometry();
+        assert_eq!(g["pads"].as_array().unwrap().len(), 2);
+        assert_eq!(g["obstacles"].as_array().unwrap().len(), l.obstacles.len());
+    }
+    pads.dedup();
+    assert_eq!(pads.len(), 5);
+    w.reset(3, &mut obs);
+    let again = w.layout().unwrap().pad;
+    assert_eq!(again, pads[3]);
+}
+
+/// A world with nothing in the way, its drone put at rest `dz` above the pad plus `dxy`.
+fn above_the_pad(dxy: Vector, dz: f32) -> Quad3d {
+    let c = config(&["delivery3d.obstacle_count=[0, 0]"]);
+    let mut w = delivery3d(&c);
+    let mut obs = vec![0.0; World::obs_dim(&w)];
+    w.reset(11, &mut obs);
+    let pad = w.layout().unwrap().pad;
+    w.reset_to(
+        pad + dxy + Vector::new(0.0, 0.0, w.rest_height() + dz),
+        &mut obs,
+    );
+    w
+}
+
+#[test]
+fn a_gentle_touchdown_on_the_pad_delivers_and_others_do_not() {
+    // Just under hover thrust from 15 cm: a slow descent.
+    let gentle = [-0.01; 4];
+    let mut w = above_the_pad(Vector::ZERO, 0.15);
+    let end = fly(&mut w, gentle, 300).unwrap();
+    assert_eq!(end.info.outcome, Some(Outcome::Delivered), "{end:?}");
+    assert!(end.info.success && end.terminated);
+    let t = end.info.touchdown.unwrap();
+    assert!(t.vertical_speed > 0.0 && t.vertical_speed <= 0.3, "{t:?}");
+    assert!(t.distance < 0.01, "{t:?}");
+    // The delivery pays the rest of the episode.
+    assert!(end.reward > 100.0, "{}", end.reward);
+
+    let mut w = above_the_pad(Vector::new(0.4, 0.0, 0.0), 0.15);
+    let end = fly(&mut w, gentle, 300).unwrap();
+    assert_eq!(end.info.outcome, Some(Outcome::LandedOffPad), "{end:?}");
+    assert!(!end.info.success);
+
+    // Least thrust from half a metre: far too fast.
+    let mut w = above_the_pad(Vector::ZERO, 0.5);
+    let end = fly(&mut w, [-1.0; 4], 300).unwrap();
+    assert_eq!(end.info.outcome, Some(Outcome::Crashed), "{end:?}");
+    assert!(end.info.touchdown.unwrap().vertical_speed > 0.3);
+}
+
+#[test]
+fn resting_on_the_start_pad_is_no_touchdown() {
+    let c = config(&[]);
+    let mut w = delivery3d(&c);
+    let mut obs = vec![0.0; World::obs_dim(&w)];
+    w.reset(2, &mut obs);
+    // Too little thrust to lift off: the episode runs to its time limit.
+    let end = fly(&mut w, [-0.5; 4], 2000).unwrap();
+    assert_eq!(end.info.outcome, Some(Outcome::Timeout));
+    assert!(end.info.touchdown.is_none());
+}
+
+#[test]
+fn the_pid_delivers_when_nothing_is_in_the_way() {
+    let c = config(&["delivery3d.obstacle_count=[0, 0]"]);
+    let opts = EvalOptions {
+        episodes: 10,
+        ..EvalOptions::default()
+    };
+    let pid = Pid::new(&c, PidGains::default()).unwrap();
+    let results = run_episodes_with(&c, &opts, &mut pid.into_actor()).unwrap();
+    let report = summarise(&results, &opts);
+    assert!(report.success_rate >= 0.8, "{report:?}");
+    assert!(report.median_delivered_touchdown_speed_mps.unwrap() <= 0.3);
+    assert!(report.median_delivered_touchdown_distance_m.unwrap() <= 0.1);
+}
+
+#[test]
+fn bad_layouts_are_refused_by_key() {
+    let err = |sets: &[&str]| {
+        let mut overrides = vec!["env.name=delivery3d".to_string()];
+        overrides.extend(sets.iter().map(|s| s.to_string()));
+        Config::from_toml_str("", "delivery.toml", &overrides).unwrap_err()
+    };
+    let e = err(&["delivery3d.path_clearance=4"]);
+    assert_eq!(e.key, "delivery3d.obstacle_count");
+    assert!(e.to_string().contains("no layout with a clear path"), "{e}");
+    let text = "[env]\nname = \"delivery3d\"\n[[delivery3d.obstacles]]\nshape = \"sphere\"\n\
+                centre = [0.1, 0.0, 0.5]\nradius = 0.2\n";
+    let e = Config::from_toml_str(text, "delivery.toml", &[]).unwrap_err();
+    assert_eq!(e.key, "delivery3d.obstacles");
+    assert!(e.to_string().contains("start pad"), "{e}");
+    let e = err(&["delivery3d.pad_distance=[0.0, 3.0]"]);
+    assert_eq!(e.key, "delivery3d.pad_distance");
+    let e = err(&["delivery3d.obstacle_count=[5, 2]"]);
+    assert_eq!(e.key, "delivery3d.obstacle_count");
+}
