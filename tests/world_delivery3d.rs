@@ -23,6 +23,21 @@ fn fly(w: &mut Quad3d, a: [f32; 4], steps: usize) -> Option<Step> {
         .find(|s| s.terminated || s.truncated)
 }
 
+/// Flies `w` straight down at about `speed` m/s (a proportional loop on the vertical speed,
+/// level) until the episode ends.
+fn descend(w: &mut Quad3d, speed: f32) -> Option<Step> {
+    let mut obs = vec![0.0; World::obs_dim(w)];
+    for _ in 0..600 {
+        let vz = w.sim().state().velocity.z;
+        let a = (3.0 * (-speed - vz)).clamp(-1.0, 1.0);
+        let s = w.step(&[a; 4], &mut obs);
+        if s.terminated || s.truncated {
+            return Some(s);
+        }
+    }
+    None
+}
+
 #[test]
 fn every_episode_draws_its_own_layout_and_the_scene_holds_it() {
     let c = config(&[]);
@@ -70,26 +85,25 @@ fn above_the_pad(dxy: Vector, dz: f32) -> Quad3d {
 
 #[test]
 fn a_gentle_touchdown_on_the_pad_delivers_and_others_do_not() {
-    // Just under hover thrust from 15 cm: a slow descent.
-    let gentle = [-0.01; 4];
-    let mut w = above_the_pad(Vector::ZERO, 0.15);
-    let end = fly(&mut w, gentle, 300).unwrap();
+    // From 0.8 m (the delivery is under way past half the cruise height), down at 0.15 m/s.
+    let mut w = above_the_pad(Vector::ZERO, 0.8);
+    let end = descend(&mut w, 0.15).unwrap();
     assert_eq!(end.info.outcome, Some(Outcome::Delivered), "{end:?}");
     assert!(end.info.success && end.terminated);
     let t = end.info.touchdown.unwrap();
-    assert!(t.vertical_speed > 0.0 && t.vertical_speed <= 0.3, "{t:?}");
-    assert!(t.distance < 0.01, "{t:?}");
+    assert!(t.vertical_speed > 0.05 && t.vertical_speed <= 0.3, "{t:?}");
+    assert!(t.distance < 0.02, "{t:?}");
     // The delivery pays the rest of the episode.
     assert!(end.reward > 100.0, "{}", end.reward);
 
-    let mut w = above_the_pad(Vector::new(0.4, 0.0, 0.0), 0.15);
-    let end = fly(&mut w, gentle, 300).unwrap();
+    let mut w = above_the_pad(Vector::new(0.4, 0.0, 0.0), 0.8);
+    let end = descend(&mut w, 0.15).unwrap();
     assert_eq!(end.info.outcome, Some(Outcome::LandedOffPad), "{end:?}");
     assert!(!end.info.success);
 
-    // Least thrust from half a metre: far too fast.
-    let mut w = above_the_pad(Vector::ZERO, 0.5);
-    let end = fly(&mut w, [-1.0; 4], 300).unwrap();
+    // Down at 0.6 m/s onto the pad: too fast.
+    let mut w = above_the_pad(Vector::ZERO, 0.8);
+    let end = descend(&mut w, 0.6).unwrap();
     assert_eq!(end.info.outcome, Some(Outcome::Crashed), "{end:?}");
     assert!(end.info.touchdown.unwrap().vertical_speed > 0.3);
 }

@@ -478,6 +478,8 @@ struct Episode {
     /// it); empty for other tasks, which fly the task's goals.
     layout: Option<layout::Layout>,
     goals: Vec<Vector>,
+    /// The goal an episode starts with (a delivery's air starts begin on the way).
+    first_goal: usize,
     /// A delivery's progress: whether the drone has left the ground, its touchdown, the control
     /// steps it has stayed on the pad since, and its state one control step before.
     airborne: bool,
@@ -550,6 +552,7 @@ impl Quad3d {
                 tracked: TrackingSums::default(),
                 layout: None,
                 goals: Vec::new(),
+                first_goal: 0,
                 airborne: false,
                 touchdown: None,
                 on_pad: 0,
@@ -683,7 +686,7 @@ impl Quad3d {
             self.sim.set_velocity_of(i, velocity, Vector::ZERO);
         }
         e.domain.restart();
-        e.goal_index = 0;
+        e.goal_index = e.first_goal;
         e.history.fill(0.0);
         e.action_change = 0.0;
         e.steps = 0;
@@ -719,8 +722,14 @@ impl Quad3d {
             }
         }
         self.episodes[i].reference = reference;
+        self.episodes[i].first_goal = 0;
         if let Some(spec) = &self.task.delivery {
             self.draw_layout(i, spec.clone(), &mut rng);
+            if p.z > self.rest_height() + 0.05 {
+                // An air start (training's curriculum): on the way, heading for the pad.
+                p = self.draw_on_the_way(i, &mut rng);
+                self.episodes[i].first_goal = 1;
+            }
         }
         self.episodes[i].domain.draw(seed);
         self.restart(i, p, q, v, obs);
@@ -747,6 +756,28 @@ impl Quad3d {
         let landing = Vector::new(0.0, 0.0, -spec.landing_depth);
         e.goals = vec![l.start + up, l.pad + up, l.pad + landing];
         e.layout = Some(l);
+    }
+
+    /// A point of drone `i`'s delivery drawn from `rng`: along the cruise line between the pads,
+    /// within 0.3 m of it, at least 0.3 m from every obstacle (above the start pad when 100
+    /// draws find none).
+    fn draw_on_the_way(&self, i: usize, rng: &mut ChaCha8Rng) -> Vector {
+        use rand::Rng;
+        let goals = self.goals_of(i);
+        let (a, b) = (goals[0], goals[1]);
+        for _ in 0..100 {
+            let u: f32 = rng.random();
+            let j = Vector::new(
+                rng.random_range(-0.3..=0.3),
+                rng.random_range(-0.3..=0.3),
+                rng.random_range(-0.3..=0.3),
+            );
+            let p = a.lerp(b, u) + j;
+            if self.sim.distance_to_obstacles(p) >= 0.3 {
+                return p;
+            }
+        }
+        a
     }
 
     /// Draws a start from the task's spawn distribution.
@@ -842,7 +873,8 @@ impl Quad3d {
         }
     }
 
-    /// A delivery's landing rule for drone `i` in state `s` after its control step: `Delivered`
+    /// A delivery's landing rule for drone `i` in state `s` after its control step (once the
+    /// take-off has reached its waypoint or half the cruise height): `Delivered`
     /// once it has stayed on the pad for `hold_s` after a gentle touchdown near its centre,
     /// `Crashed` for a touchdown too fast or too tilted, `LandedOffPad` for a gentle one away
     /// from the pad (or sliding off it); `None` meanwhile and for other tasks. A touchdown's
@@ -850,12 +882,13 @@ impl Quad3d {
     /// from the pad's centre the one at the end of the control step.
     fn judge_landing(&mut self, i: usize, s: QuadState) -> Option<Outcome> {
         let spec = self.task.delivery.as_ref()?;
-        let rest = self.rest_height();
         let touching = self.sim.fleet().touching_ground(i);
         let contact = self.sim.ground_contact(i);
         let e = &mut self.episodes[i];
         let pad = e.layout.as_ref().map_or(Vector::ZERO, |l| l.pad);
-        if s.position.z > rest + 0.1 {
+        // The delivery is under way once the take-off has reached its waypoint or half its
+        // height; until then the ground is where it starts, not a touchdown.
+        if e.goal_index >= 1 || s.position.z > 0.5 * spec.cruise_height {
             e.airborne = true;
         }
         if !e.airborne {
