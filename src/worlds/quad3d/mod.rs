@@ -726,9 +726,10 @@ impl Quad3d {
         if let Some(spec) = &self.task.delivery {
             self.draw_layout(i, spec.clone(), &mut rng);
             if p.z > self.rest_height() + 0.05 {
-                // An air start (training's curriculum): on the way, heading for the pad.
-                p = self.draw_on_the_way(i, &mut rng);
-                self.episodes[i].first_goal = 1;
+                // An air start (training's curriculum): a phase of the delivery drawn evenly.
+                let (start, goal) = self.draw_phase_start(i, p, &mut rng);
+                p = start;
+                self.episodes[i].first_goal = goal;
             }
         }
         self.episodes[i].domain.draw(seed);
@@ -758,26 +759,44 @@ impl Quad3d {
         e.layout = Some(l);
     }
 
-    /// A point of drone `i`'s delivery drawn from `rng`: along the cruise line between the pads,
-    /// within 0.3 m of it, at least 0.3 m from every obstacle (above the start pad when 100
-    /// draws find none).
-    fn draw_on_the_way(&self, i: usize, rng: &mut ChaCha8Rng) -> Vector {
+    /// An air start of drone `i`'s delivery drawn from `rng`, and the goal it starts with: one
+    /// of its three phases, evenly — the take-off (`above_start`, the spawn's air point above
+    /// the start pad; goal 0), the way (within 0.3 m of the cruise line, at least 0.3 m from
+    /// every obstacle; goal 1), the landing (0.2–1.2 m above the destination pad, within 0.2 m
+    /// of its centre; goal 2).
+    fn draw_phase_start(
+        &self,
+        i: usize,
+        above_start: Vector,
+        rng: &mut ChaCha8Rng,
+    ) -> (Vector, usize) {
         use rand::Rng;
         let goals = self.goals_of(i);
-        let (a, b) = (goals[0], goals[1]);
-        for _ in 0..100 {
-            let u: f32 = rng.random();
-            let j = Vector::new(
-                rng.random_range(-0.3..=0.3),
-                rng.random_range(-0.3..=0.3),
-                rng.random_range(-0.3..=0.3),
-            );
-            let p = a.lerp(b, u) + j;
-            if self.sim.distance_to_obstacles(p) >= 0.3 {
-                return p;
+        let (a, b, pad) = (goals[0], goals[1], goals[2]);
+        fn jitter(rng: &mut ChaCha8Rng, h: f32, v: f32) -> Vector {
+            Vector::new(
+                rng.random_range(-h..=h),
+                rng.random_range(-h..=h),
+                rng.random_range(-v..=v),
+            )
+        }
+        match rng.random_range(0..3) {
+            0 => (above_start, 0),
+            1 => {
+                for _ in 0..100 {
+                    let u: f32 = rng.random();
+                    let p = a.lerp(b, u) + jitter(rng, 0.3, 0.3);
+                    if self.sim.distance_to_obstacles(p) >= 0.3 {
+                        return (p, 1);
+                    }
+                }
+                (above_start, 0)
+            }
+            _ => {
+                let p = Vector::new(pad.x, pad.y, 0.7) + jitter(rng, 0.2, 0.5);
+                (p, 2)
             }
         }
-        a
     }
 
     /// Draws a start from the task's spawn distribution.
