@@ -51,8 +51,10 @@ pub struct Delivery3dConfig {
     /// Extra fixed obstacles, in every episode (`[[delivery3d.obstacles]]`, as in
     /// `[[quad3d.navigate.obstacles]]`).
     pub obstacles: Vec<Obstacle>,
-    /// Training curriculum: this fraction of training episodes starts at rest in the air above
-    /// the start pad, z ∈ [0.25, 2] m (evaluation always starts on the start pad).
+    /// Training curriculum: this fraction of training episodes starts at rest in the air, in
+    /// one of the delivery's three phases drawn evenly: above the start pad (z ∈ [0.25, 2] m),
+    /// on the way (within 0.3 m of the cruise line), or 0.2–1.2 m above the destination pad,
+    /// each with its goal. Evaluation always starts on the start pad.
     pub air_start_fraction: f32,
     /// Episode length, s (truncation).
     pub duration_s: f32,
