@@ -140,14 +140,14 @@ fn bad_layouts_are_refused_by_key() {
     let err = |sets: &[&str]| {
         let mut overrides = vec!["env.name=delivery3d".to_string()];
         overrides.extend(sets.iter().map(|s| s.to_string()));
-        Config::from_toml_str("", "delivery.toml", &overrides).unwrap_err()
+        flightschool::memory::config_from_toml_str("", "delivery.toml", &overrides).unwrap_err()
     };
     let e = err(&["delivery3d.path_clearance=4"]);
     assert_eq!(e.key, "delivery3d.obstacle_count");
     assert!(e.to_string().contains("no layout with a clear path"), "{e}");
     let text = "[env]\nname = \"delivery3d\"\n[[delivery3d.obstacles]]\nshape = \"sphere\"\n\
                 centre = [0.1, 0.0, 0.5]\nradius = 0.2\n";
-    let e = Config::from_toml_str(text, "delivery.toml", &[]).unwrap_err();
+    let e = flightschool::memory::config_from_toml_str(text, "delivery.toml", &[]).unwrap_err();
     assert_eq!(e.key, "delivery3d.obstacles");
     assert!(e.to_string().contains("start pad"), "{e}");
     let e = err(&["delivery3d.pad_distance=[0.0, 3.0]"]);

@@ -94,10 +94,10 @@ impl Default for Delivery3dConfig {
 pub const LAYOUT_DRAWS: usize = 100;
 
 impl Delivery3dConfig {
-    /// Checks the `[delivery3d]` ranges into `c`; `flown` (the run's world is `delivery3d`) adds
-    /// the checks that draw layouts: fixed obstacles clear of the pads, and a clear path found
-    /// within [`LAYOUT_DRAWS`] draws.
-    pub(super) fn validate(&self, c: &mut Checker, flown: bool) {
+    /// Checks the `[delivery3d]` ranges into `c`. The checks that draw layouts (fixed obstacles
+    /// clear of the start pad, a clear path within [`LAYOUT_DRAWS`] draws) need the worlds:
+    /// `crate::memory` runs them with the other world checks.
+    pub(super) fn validate(&self, c: &mut Checker) {
         let [lo, hi] = self.pad_distance;
         c.check(
             lo > 0.0 && lo <= hi && hi.is_finite(),
@@ -145,25 +145,6 @@ impl Delivery3dConfig {
                 "delivery3d.obstacles",
                 || format!("expected positive sizes, obstacle {i} has {:?}", o.sizes()),
             );
-        }
-        if !flown || c.first.is_some() {
-            return;
-        }
-        use crate::worlds::quad3d::layout::{check_fixed, draw, LayoutError};
-        if let Err(e) = check_fixed(self) {
-            c.check(false, "delivery3d.obstacles", || e);
-            return;
-        }
-        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
-        if let Err(LayoutError::NoClearPath) = draw(self, &mut rng) {
-            c.check(false, "delivery3d.obstacle_count", || {
-                format!(
-                    "no layout with a clear path of {} m between the pads in {LAYOUT_DRAWS} \
-                     draws; expected fewer or smaller obstacles, a wider corridor or a \
-                     smaller delivery3d.path_clearance",
-                    self.path_clearance
-                )
-            });
         }
     }
 }

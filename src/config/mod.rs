@@ -310,8 +310,7 @@ impl Config {
         self.quad3d.validate(&mut c);
         self.track3d
             .validate(&mut c, &self.quad3d, self.env.name == EnvName::Track3d);
-        self.delivery3d
-            .validate(&mut c, self.env.name == EnvName::Delivery3d);
+        self.delivery3d.validate(&mut c);
         self.waypoints3d.validate(&mut c);
         self.tailsitter.validate(&mut c);
         self.reinforce.validate(&mut c);

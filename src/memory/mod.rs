@@ -37,8 +37,25 @@ impl WorldChecks for Fit {
 
     fn fits(&self, config: &Config, source: &str) -> Result<(), ConfigError> {
         check_off_policy_actions(config, source)?;
+        check_delivery_layouts(config, source)?;
         check_memory(config, source, available_memory())
     }
+}
+
+/// Refuses a `delivery3d` config whose layouts cannot be drawn: a fixed obstacle on the start
+/// pad (`delivery3d.obstacles`), or no layout with a clear path in 100 draws
+/// (`delivery3d.obstacle_count`).
+pub fn check_delivery_layouts(config: &Config, source: &str) -> Result<(), ConfigError> {
+    if config.env.name != crate::config::EnvName::Delivery3d {
+        return Ok(());
+    }
+    crate::worlds::quad3d::layout::check_config(&config.delivery3d).map_err(|(key, expected)| {
+        ConfigError {
+            source: source.to_string(),
+            key: key.to_string(),
+            expected,
+        }
+    })
 }
 
 /// Refuses SAC and TD3 on a world whose actions are not continuous in [−1, 1] (their actors end

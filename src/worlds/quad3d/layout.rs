@@ -98,6 +98,25 @@ pub fn check_fixed(cfg: &Delivery3dConfig) -> Result<(), String> {
     Ok(())
 }
 
+/// The checks of a `delivery3d` config that draw layouts: its fixed obstacles clear of the start
+/// pad, and a layout with a clear path within [`LAYOUT_DRAWS`] draws (from seed 0). The error
+/// names the key and what was expected.
+pub fn check_config(cfg: &Delivery3dConfig) -> Result<(), (&'static str, String)> {
+    check_fixed(cfg).map_err(|e| ("delivery3d.obstacles", e))?;
+    let mut rng = <ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+    draw(cfg, &mut rng).map(|_| ()).map_err(|_| {
+        (
+            "delivery3d.obstacle_count",
+            format!(
+                "no layout with a clear path of {} m between the pads in {LAYOUT_DRAWS} draws; \
+                 expected fewer or smaller obstacles, a wider corridor or a smaller \
+                 delivery3d.path_clearance",
+                cfg.path_clearance
+            ),
+        )
+    })
+}
+
 /// One obstacle drawn from `rng` around the point `at` (ground level): a box, a ball, a pillar
 /// or a capsule of a size in `cfg.obstacle_size`.
 fn draw_obstacle(cfg: &Delivery3dConfig, rng: &mut ChaCha8Rng, at: Vector) -> Obstacle {
