@@ -98,12 +98,7 @@ impl Delivery3dConfig {
     /// clear of the start pad, a clear path within [`LAYOUT_DRAWS`] draws) need the worlds:
     /// `crate::memory` runs them with the other world checks.
     pub(super) fn validate(&self, c: &mut Checker) {
-        let [lo, hi] = self.pad_distance;
-        c.check(
-            lo > 0.0 && lo <= hi && hi.is_finite(),
-            "delivery3d.pad_distance",
-            || format!("expected [min, max] with 0 < min <= max, got [{lo}, {hi}]"),
-        );
+        positive_range(c, "delivery3d.pad_distance", self.pad_distance);
         c.positive("delivery3d.pad_radius", self.pad_radius as f64);
         c.positive("delivery3d.touchdown_radius", self.touchdown_radius as f64);
         c.positive(
@@ -124,12 +119,7 @@ impl Delivery3dConfig {
         c.check(n0 <= n1 && n1 <= 64, "delivery3d.obstacle_count", || {
             format!("expected [min, max] with min <= max <= 64, got [{n0}, {n1}]")
         });
-        let [s0, s1] = self.obstacle_size;
-        c.check(
-            s0 > 0.0 && s0 <= s1 && s1.is_finite(),
-            "delivery3d.obstacle_size",
-            || format!("expected [min, max] with 0 < min <= max, got [{s0}, {s1}]"),
-        );
+        positive_range(c, "delivery3d.obstacle_size", self.obstacle_size);
         c.non_negative("delivery3d.corridor", self.corridor as f64);
         c.non_negative("delivery3d.pad_clearance", self.pad_clearance as f64);
         c.positive("delivery3d.path_clearance", self.path_clearance as f64);
@@ -147,4 +137,11 @@ impl Delivery3dConfig {
             );
         }
     }
+}
+
+/// Checks that `[lo, hi]` of `key` is a finite range with 0 < lo <= hi.
+fn positive_range(c: &mut Checker, key: &str, [lo, hi]: [f32; 2]) {
+    c.check(lo > 0.0 && lo <= hi && hi.is_finite(), key, || {
+        format!("expected [min, max] with 0 < min <= max, got [{lo}, {hi}]")
+    });
 }

@@ -28,6 +28,12 @@ pub enum EnvName {
 }
 
 impl EnvName {
+    /// Whether the world flies a 3D vehicle (the quadrotor tasks and `waypoints3d`): the worlds
+    /// with an airframe to randomise.
+    pub fn is_3d(self) -> bool {
+        !matches!(self, EnvName::Landing2d | EnvName::Targets2d)
+    }
+
     /// The name used in configs, checkpoints and on the command line.
     pub fn as_str(self) -> &'static str {
         match self {

@@ -175,16 +175,7 @@ impl RandomizeConfig {
             format!("{hi} control steps is over the limit of {MAX_LATENCY_STEPS}")
         });
         c.positive("randomize.gust_time_s", self.gust_time_s as f64);
-        let three_d = matches!(
-            world,
-            EnvName::Hover3d
-                | EnvName::Navigate3d
-                | EnvName::Mission3d
-                | EnvName::Waypoints3d
-                | EnvName::Track3d
-                | EnvName::Delivery3d
-        );
-        c.check(three_d || !self.enabled(), "randomize", || {
+        c.check(world.is_3d() || !self.enabled(), "randomize", || {
             format!(
                 "randomisation applies to the 3D worlds (hover3d, navigate3d, mission3d, \
                  waypoints3d, track3d, delivery3d), not to {}",

@@ -148,15 +148,7 @@ pub fn select(names: &[String]) -> Result<Vec<Condition>> {
 /// Whether the grid can perturb the world `name` (the 3D worlds; the 2D ones have no airframe
 /// to randomise).
 pub fn perturbs(name: EnvName) -> bool {
-    matches!(
-        name,
-        EnvName::Hover3d
-            | EnvName::Navigate3d
-            | EnvName::Mission3d
-            | EnvName::Waypoints3d
-            | EnvName::Track3d
-            | EnvName::Delivery3d
-    )
+    name.is_3d()
 }
 
 /// `config` with its airframe made clean and nominal: `[randomize]` back to its defaults (off)
