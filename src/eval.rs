@@ -390,7 +390,7 @@ fn median_of(results: &[EpisodeResult], field: fn(&TrackingStats) -> f32) -> Opt
 }
 
 /// The median of `v` (`None` when empty).
-fn median(mut v: Vec<f64>) -> Option<f64> {
+pub fn median(mut v: Vec<f64>) -> Option<f64> {
     v.sort_by(f64::total_cmp);
     let n = v.len();
     match n {

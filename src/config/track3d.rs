@@ -22,7 +22,68 @@ pub enum TrajectoryShape {
     Random,
 }
 
+/// One sine of a fixed shape: `share · A · sin(ratio · ω · t)` on `axis` (0 x, 1 y, 2 z), before
+/// the curve's heading is applied.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShapeSine {
+    /// The axis: 0 x, 1 y, 2 z.
+    pub axis: usize,
+    /// Amplitude as a share of `track3d.amplitude`.
+    pub share: f32,
+    /// Frequency as a multiple of ω.
+    pub ratio: f32,
+}
+
+const FIGURE_EIGHT: [ShapeSine; 2] = [
+    ShapeSine {
+        axis: 0,
+        share: 1.0,
+        ratio: 1.0,
+    },
+    ShapeSine {
+        axis: 1,
+        share: 0.5,
+        ratio: 2.0,
+    },
+];
+
+const LISSAJOUS: [ShapeSine; 3] = [
+    ShapeSine {
+        axis: 0,
+        share: 1.0,
+        ratio: 1.0,
+    },
+    ShapeSine {
+        axis: 1,
+        share: 1.0,
+        ratio: 1.5,
+    },
+    ShapeSine {
+        axis: 2,
+        share: 0.25,
+        ratio: 1.0,
+    },
+];
+
 impl TrajectoryShape {
+    /// The sines a fixed shape sums (empty for `random`, whose sines are drawn per episode):
+    /// the one definition the world flies and the feasibility check reads.
+    pub fn sines(self) -> &'static [ShapeSine] {
+        match self {
+            TrajectoryShape::FigureEight => &FIGURE_EIGHT,
+            TrajectoryShape::Lissajous => &LISSAJOUS,
+            TrajectoryShape::Random => &[],
+        }
+    }
+
+    /// After how many base periods the curve closes (the Lissajous curve's 1 : 1.5 needs two).
+    pub fn closes_after(self) -> f32 {
+        match self {
+            TrajectoryShape::Lissajous => 2.0,
+            _ => 1.0,
+        }
+    }
+
     /// The name configs use.
     pub fn as_str(self) -> &'static str {
         match self {
@@ -115,37 +176,33 @@ pub const THRUST_SHARE: f32 = 0.9;
 
 impl Track3dConfig {
     /// The largest acceleration of `shape` at `period_s`, m/s², as its horizontal and vertical
-    /// parts (for the random shape, the bound its scaling guarantees).
+    /// parts: sampled over the closed curve for the fixed shapes, the bound its scaling
+    /// guarantees for the random one.
     pub fn peak_acceleration(&self, shape: TrajectoryShape, period_s: f32) -> (f32, f32) {
         let w = std::f32::consts::TAU / period_s;
         let a = self.amplitude;
-        match shape {
-            // x'' = −Aω² sin ωt, y'' = −2Aω² sin 2ωt.
-            TrajectoryShape::FigureEight => {
-                let peak = (0..2000)
-                    .map(|k| {
-                        let t = k as f32 / 2000.0 * std::f32::consts::TAU;
-                        let (x, y) = (a * w * w * t.sin(), 2.0 * a * w * w * (2.0 * t).sin());
-                        (x * x + y * y).sqrt()
-                    })
-                    .fold(0.0, f32::max);
-                (peak, 0.0)
-            }
-            TrajectoryShape::Lissajous => {
-                let peak = (0..4000)
-                    .map(|k| {
-                        let t = k as f32 / 2000.0 * std::f32::consts::TAU;
-                        let (x, y) = (a * w * w * t.sin(), 2.25 * a * w * w * (1.5 * t).sin());
-                        (x * x + y * y).sqrt()
-                    })
-                    .fold(0.0, f32::max);
-                (peak, 0.25 * a * w * w)
-            }
-            TrajectoryShape::Random => (
+        if shape == TrajectoryShape::Random {
+            return (
                 2.0 * a * w * w,
                 RANDOM_VERTICAL_SHARE * std::f32::consts::SQRT_2 * a * w * w,
-            ),
+            );
         }
+        let sines = shape.sines();
+        // The acceleration of share·A·sin(ratio·θ) is −share·A·ω²·ratio²·sin(ratio·θ).
+        let scale = |s: &ShapeSine| s.share * a * w * w * s.ratio * s.ratio;
+        let samples = (2000.0 * shape.closes_after()) as usize;
+        let horizontal = (0..samples)
+            .map(|k| {
+                let theta = k as f32 / 2000.0 * std::f32::consts::TAU;
+                let mut h = [0.0f32; 2];
+                for s in sines.iter().filter(|s| s.axis < 2) {
+                    h[s.axis] += scale(s) * (s.ratio * theta).sin();
+                }
+                h[0].hypot(h[1])
+            })
+            .fold(0.0, f32::max);
+        let vertical = sines.iter().filter(|s| s.axis == 2).map(scale).sum();
+        (horizontal, vertical)
     }
 
     /// The shortest period any episode may fly: `period_s`, or the training range's lower end.
@@ -237,14 +294,14 @@ impl Track3dConfig {
 
     /// How far below (and above) its centre the reference may go, m.
     pub fn vertical_reach(&self) -> f32 {
-        let mut shapes = vec![self.shape];
-        shapes.extend(&self.train_shapes);
-        shapes
-            .iter()
-            .map(|s| match s {
-                TrajectoryShape::FigureEight => 0.0,
-                TrajectoryShape::Lissajous => 0.25 * self.amplitude,
+        std::iter::once(&self.shape)
+            .chain(&self.train_shapes)
+            .map(|&shape| match shape {
                 TrajectoryShape::Random => RANDOM_VERTICAL_SHARE * self.amplitude,
+                _ => {
+                    let shares = shape.sines().iter().filter(|s| s.axis == 2);
+                    shares.map(|s| s.share).sum::<f32>() * self.amplitude
+                }
             })
             .fold(0.0, f32::max)
     }

@@ -266,16 +266,10 @@ pub struct Pid {
     ahead_step_s: f32,
 }
 
-/// Whether the controller flies the world `name`.
+/// Whether the controller flies the world `name`: the quadrotor tasks (every 3D world but
+/// `waypoints3d`).
 pub fn flies(name: EnvName) -> bool {
-    matches!(
-        name,
-        EnvName::Hover3d
-            | EnvName::Navigate3d
-            | EnvName::Mission3d
-            | EnvName::Track3d
-            | EnvName::Delivery3d
-    )
+    name.is_3d() && name != EnvName::Waypoints3d
 }
 
 type V3 = [f32; 3];

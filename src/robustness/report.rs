@@ -39,16 +39,12 @@ impl Row {
         let n = results.len().max(1) as f64;
         let rate =
             |f: &dyn Fn(&EpisodeResult) -> bool| results.iter().filter(|r| f(r)).count() as f64 / n;
-        let mut d: Vec<f64> = results
-            .iter()
-            .filter_map(|r| r.final_distance.map(f64::from))
-            .collect();
-        d.sort_by(f64::total_cmp);
-        let median = match d.len() {
-            0 => None,
-            k if k % 2 == 1 => Some(d[k / 2]),
-            k => Some(0.5 * (d[k / 2 - 1] + d[k / 2])),
-        };
+        let median = crate::eval::median(
+            results
+                .iter()
+                .filter_map(|r| r.final_distance.map(f64::from))
+                .collect(),
+        );
         Row {
             source: source.to_string(),
             condition: condition.name.to_string(),

@@ -118,6 +118,9 @@ struct Drone {
     /// While [`QuadSim::watch_ground`] is on: the state just before the physics step of the
     /// current control step in which a new ground contact began.
     before_ground: Option<QuadState>,
+    /// While watching the ground: the state before the physics step being flown, when the drone
+    /// was off the ground then.
+    before_step: Option<QuadState>,
 }
 
 impl Drone {
@@ -140,6 +143,7 @@ impl Drone {
             disturbance,
             at_contact: None,
             before_ground: None,
+            before_step: None,
         };
         (drone, body)
     }
@@ -336,13 +340,12 @@ impl QuadSim {
             d.held = d.vehicle.limit_commands(cmd);
         }
         let mut flying = self.drones.len();
-        let mut before: Vec<Option<QuadState>> = Vec::new();
         for _ in 0..self.substeps() {
             if self.watch_ground {
-                before.clear();
-                before.extend((0..self.drones.len()).map(|i| {
-                    (!self.fleet.touching_ground(i)).then(|| QuadState::of(self.fleet.body(i)))
-                }));
+                for (i, d) in self.drones.iter_mut().enumerate() {
+                    d.before_step =
+                        (!self.fleet.touching_ground(i)).then(|| QuadState::of(self.fleet.body(i)));
+                }
             }
             for (i, d) in self.drones.iter_mut().enumerate() {
                 if d.at_contact.is_some() {
@@ -360,7 +363,7 @@ impl QuadSim {
             if self.watch_ground {
                 for (i, d) in self.drones.iter_mut().enumerate() {
                     if d.before_ground.is_none() && self.fleet.touching_ground(i) {
-                        d.before_ground = before[i];
+                        d.before_ground = d.before_step;
                     }
                 }
             }
@@ -480,12 +483,11 @@ struct Episode {
     goals: Vec<Vector>,
     /// The goal an episode starts with (a delivery's air starts begin on the way).
     first_goal: usize,
-    /// A delivery's progress: whether the drone has left the ground, its touchdown, the control
-    /// steps it has stayed on the pad since, and its state one control step before.
+    /// A delivery's progress: whether the drone has left the ground, its touchdown, and the
+    /// control steps it has stayed on the pad since.
     airborne: bool,
     touchdown: Option<TouchdownStats>,
     on_pad: u32,
-    previous: Option<QuadState>,
 }
 
 /// Running sums of a tracking episode's error and speed.
@@ -556,7 +558,6 @@ impl Quad3d {
                 airborne: false,
                 touchdown: None,
                 on_pad: 0,
-                previous: None,
             })
             .collect();
         let mut w = Quad3d {
@@ -695,7 +696,6 @@ impl Quad3d {
         e.airborne = false;
         e.touchdown = None;
         e.on_pad = 0;
-        e.previous = None;
         self.advance_goal(i);
         self.write_obs(i, obs);
     }
@@ -1042,16 +1042,14 @@ impl Quad3d {
         if terminal.is_none() {
             terminal = self.judge_landing(i, s);
         }
-        self.episodes[i].previous = Some(s);
         let last = match self.task.tracking {
             Some(_) => self.goal_of(i),
             None => *self.goals_of(i).last().expect("a task has a goal"),
         };
         let now = self.time_of(&self.episodes[i]);
+        let goals = self.goals_of(i).len();
         let e = &mut self.episodes[i];
-        if e.goal_index + 1 == self.task.goals.len()
-            && (last - p).length() <= self.cfg.success_radius
-        {
+        if e.goal_index + 1 == goals && (last - p).length() <= self.cfg.success_radius {
             e.within += 1;
         } else {
             e.within = 0;

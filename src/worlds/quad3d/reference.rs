@@ -51,51 +51,24 @@ impl Reference {
         };
         let a = cfg.amplitude;
         let sines = match shape {
-            TrajectoryShape::FigureEight => vec![
-                Sine {
-                    axis: 0,
-                    amplitude: a,
-                    ratio: 1.0,
-                    phase: 0.0,
-                },
-                Sine {
-                    axis: 1,
-                    amplitude: 0.5 * a,
-                    ratio: 2.0,
-                    phase: 0.0,
-                },
-            ],
-            TrajectoryShape::Lissajous => vec![
-                Sine {
-                    axis: 0,
-                    amplitude: a,
-                    ratio: 1.0,
-                    phase: 0.0,
-                },
-                Sine {
-                    axis: 1,
-                    amplitude: a,
-                    ratio: 1.5,
-                    phase: 0.0,
-                },
-                Sine {
-                    axis: 2,
-                    amplitude: 0.25 * a,
-                    ratio: 1.0,
-                    phase: 0.0,
-                },
-            ],
             TrajectoryShape::Random => {
                 let mut sines = random_axis(rng, 0, &[1.0, 2.0, 3.0], a);
                 sines.extend(random_axis(rng, 1, &[1.0, 2.0, 3.0], a));
                 sines.extend(random_axis(rng, 2, &[1.0, 2.0], RANDOM_VERTICAL_SHARE * a));
                 sines
             }
+            fixed => fixed
+                .sines()
+                .iter()
+                .map(|s| Sine {
+                    axis: s.axis,
+                    amplitude: s.share * a,
+                    ratio: s.ratio,
+                    phase: 0.0,
+                })
+                .collect(),
         };
-        let closes_after = match shape {
-            TrajectoryShape::Lissajous => 2.0 * period,
-            _ => period,
-        };
+        let closes_after = shape.closes_after() * period;
         let (t0, heading) = if cfg.random_phase {
             let t0 = rng.random_range(0.0..closes_after);
             let yaw: f32 = rng.random_range(0.0..TAU);
