@@ -154,4 +154,104 @@ fn bad_layouts_are_refused_by_key() {
     assert_eq!(e.key, "delivery3d.pad_distance");
     let e = err(&["delivery3d.obstacle_count=[5, 2]"]);
     assert_eq!(e.key, "delivery3d.obstacle_count");
+    let e = err(&["delivery3d.air_start_weights=[0.0, 0.0, 0.0]"]);
+    assert_eq!(e.key, "delivery3d.air_start_weights");
+    let e = err(&["delivery3d.landing_start_height=[0.5, 0.2]"]);
+    assert_eq!(e.key, "delivery3d.landing_start_height");
+    let e = err(&["delivery3d.landing_speed=0"]);
+    assert_eq!(e.key, "delivery3d.landing_speed");
+}
+
+/// A world whose every episode starts in the landing phase, `h` above resting on the pad.
+fn landing_starts(h: f32) -> Quad3d {
+    let c = config(&[
+        "delivery3d.obstacle_count=[0, 0]",
+        "delivery3d.air_start_fraction=1.0",
+        "delivery3d.air_start_weights=[0.0, 0.0, 1.0]",
+        &format!("delivery3d.landing_start_height=[{h}, {h}]"),
+    ]);
+    delivery3d(&c)
+}
+
+#[test]
+fn landing_starts_begin_above_the_pad_with_the_touchdown_as_goal() {
+    let mut obs = Vec::new();
+    for h in [0.0, 0.6] {
+        let mut w = landing_starts(h);
+        obs.resize(World::obs_dim(&w), 0.0);
+        for seed in 0..5 {
+            w.reset(seed, &mut obs);
+            let pad = w.layout().unwrap().pad;
+            let p = w.sim().state().position;
+            assert!((p.z - w.rest_height() - h).abs() < 1e-4, "{p:?}");
+            let off = (p.x - pad.x).hypot(p.y - pad.y);
+            // At rest on the pad: within the touchdown radius; in the air within 0.2 m a side.
+            assert!(off <= if h == 0.0 { 0.05 } else { 0.29 }, "{off}");
+            assert_eq!(w.goal(), *w.episode_goals().last().unwrap());
+        }
+    }
+    // Without air starts the curriculum's weights change nothing: evaluation starts on the pad.
+    let c = config(&["delivery3d.air_start_weights=[0.0, 0.0, 1.0]"]);
+    let mut w = delivery3d(&c);
+    w.reset(1, &mut obs);
+    assert!(w.sim().state().position.length() < 0.1);
+}
+
+#[test]
+fn the_landing_term_pays_a_slow_centred_descent_and_resting_on_the_pad() {
+    let term = |s: &Step, name: &str| {
+        let k = flightschool::worlds::quad3d::REWARD_TERMS
+            .iter()
+            .position(|t| *t == name)
+            .unwrap();
+        s.info.terms[k]
+    };
+    // Hovering 0.6 m above the pad's centre pays the landing term's hover share, exp(−1).
+    let mut w = above_the_pad(Vector::ZERO, 0.6);
+    let mut obs = vec![0.0; World::obs_dim(&w)];
+    let hover = w.step(&[0.0; 4], &mut obs);
+    assert_eq!(term(&hover, "landing"), 0.0, "not yet the landing's goal");
+    let mut w = landing_starts(0.6);
+    w.reset(3, &mut obs);
+    let pad = w.layout().unwrap().pad;
+    w.reset_to(
+        pad + Vector::new(0.0, 0.0, w.rest_height() + 0.6),
+        &mut obs,
+    );
+    // reset_to keeps the episode's goal: still the touchdown.
+    let weight = 3.0;
+    let hover = w.step(&[0.0; 4], &mut obs);
+    assert!(
+        (term(&hover, "landing") - weight * (-1.0f32).exp()).abs() < 0.05,
+        "{}",
+        term(&hover, "landing")
+    );
+    // Descending at about landing_speed pays close to the full weight, and the whole way down
+    // the progress term pays the closing speed.
+    let mut best: f32 = 0.0;
+    for _ in 0..200 {
+        let vz = w.sim().state().velocity.z;
+        let a = (3.0 * (-0.15 - vz)).clamp(-1.0, 1.0);
+        let s = w.step(&[a; 4], &mut obs);
+        if s.terminated {
+            assert_eq!(s.info.outcome, Some(Outcome::Delivered), "{s:?}");
+            break;
+        }
+        best = best.max(term(&s, "landing"));
+    }
+    assert!(best > 0.95 * weight, "{best}");
+}
+
+#[test]
+fn a_drone_resting_on_the_pad_with_thrust_near_its_weight_is_delivered() {
+    // Its contact comes and goes with the thrust near its weight; it has not left the pad.
+    let mut w = landing_starts(0.0);
+    let mut obs = vec![0.0; World::obs_dim(&w)];
+    w.reset(4, &mut obs);
+    let end = fly(&mut w, [0.0; 4], 100).unwrap();
+    assert_eq!(end.info.outcome, Some(Outcome::Delivered), "{end:?}");
+    // Climbing away instead is not.
+    w.reset(4, &mut obs);
+    let s = fly(&mut w, [0.6; 4], 40);
+    assert!(s.is_none(), "{s:?}");
 }

@@ -65,8 +65,7 @@ pub fn write_csv(path: &Path, episodes: u64, seed: u64, out: &mut dyn Write) -> 
     for k in 0..episodes {
         world.reset(eval_episode_seed(seed, k), &mut obs);
         let last = *world
-            .task()
-            .goals
+            .episode_goals()
             .last()
             .context("the world has no waypoint")?;
         let mut dists = Vec::new();

@@ -38,6 +38,14 @@ pub struct Delivery3dConfig {
     pub landing_depth: f32,
     /// Paid once on a delivery, besides the rest of the episode at the full rate.
     pub delivered_bonus: f32,
+    /// Weight of the reward's `landing` term. Above the destination pad, once its goal is the
+    /// touchdown, it pays exp(−(d/touchdown_radius)²)·exp(−((v_z + landing_speed)/landing_speed)²)
+    /// per step (d the horizontal distance from the pad's centre): a slow, centred descent,
+    /// which noisy exploration does not find by itself. On the pad after a gentle touchdown it
+    /// pays its horizontal factor alone.
+    pub landing_reward: f32,
+    /// The descent speed the `landing` term pays most for, m/s.
+    pub landing_speed: f32,
     /// Number of obstacles per episode, [min, max].
     pub obstacle_count: [usize; 2],
     /// Size of an obstacle (radius, or half-width of a box), [min, max] m.
@@ -51,11 +59,18 @@ pub struct Delivery3dConfig {
     /// Extra fixed obstacles, in every episode (`[[delivery3d.obstacles]]`, as in
     /// `[[quad3d.navigate.obstacles]]`).
     pub obstacles: Vec<Obstacle>,
-    /// Training curriculum: this fraction of training episodes starts at rest in the air, in
-    /// one of the delivery's three phases drawn evenly: above the start pad (z ∈ [0.25, 2] m),
-    /// on the way (within 0.3 m of the cruise line), or 0.2–1.2 m above the destination pad,
-    /// each with its goal. Evaluation always starts on the start pad.
+    /// Training curriculum: this fraction of training episodes starts at rest part-way through
+    /// the delivery, in one of its three phases drawn with `air_start_weights`: above the start
+    /// pad (z ∈ [0.25, 2] m), on the way (within 0.3 m of the cruise line), or
+    /// `landing_start_height` above the destination pad, each with its goal. Evaluation always
+    /// starts on the start pad.
     pub air_start_fraction: f32,
+    /// Relative weights of the three phases an air start begins in: [take-off, way, landing].
+    pub air_start_weights: [f32; 3],
+    /// A landing-phase start's height above resting on the destination pad, [min, max] m,
+    /// drawn uniformly. Starts within 0.05 m of the pad lie within 0.35 × `touchdown_radius` of
+    /// its centre (0 starts at rest on it), higher ones within 0.2 m.
+    pub landing_start_height: [f32; 2],
     /// Episode length, s (truncation).
     pub duration_s: f32,
     /// The bounds reach the farthest pad distance plus this margin around the origin (up to 3 m
@@ -77,6 +92,8 @@ impl Default for Delivery3dConfig {
             switch_radius: 0.2,
             landing_depth: 0.1,
             delivered_bonus: 100.0,
+            landing_reward: 3.0,
+            landing_speed: 0.15,
             obstacle_count: [2, 5],
             obstacle_size: [0.1, 0.3],
             corridor: 0.8,
@@ -84,6 +101,8 @@ impl Default for Delivery3dConfig {
             path_clearance: 0.2,
             obstacles: Vec::new(),
             air_start_fraction: 0.0,
+            air_start_weights: [1.0, 1.0, 1.0],
+            landing_start_height: [0.2, 1.2],
             duration_s: 25.0,
             bounds_margin: 1.0,
         }
@@ -115,6 +134,8 @@ impl Delivery3dConfig {
         c.positive("delivery3d.switch_radius", self.switch_radius as f64);
         c.non_negative("delivery3d.landing_depth", self.landing_depth as f64);
         c.non_negative("delivery3d.delivered_bonus", self.delivered_bonus as f64);
+        c.non_negative("delivery3d.landing_reward", self.landing_reward as f64);
+        c.positive("delivery3d.landing_speed", self.landing_speed as f64);
         let [n0, n1] = self.obstacle_count;
         c.check(n0 <= n1 && n1 <= 64, "delivery3d.obstacle_count", || {
             format!("expected [min, max] with min <= max <= 64, got [{n0}, {n1}]")
@@ -126,6 +147,18 @@ impl Delivery3dConfig {
         c.unit(
             "delivery3d.air_start_fraction",
             self.air_start_fraction as f64,
+        );
+        let w = self.air_start_weights;
+        c.check(
+            w.iter().all(|x| x.is_finite() && *x >= 0.0) && w.iter().sum::<f32>() > 0.0,
+            "delivery3d.air_start_weights",
+            || format!("expected three weights >= 0, not all 0, got {w:?}"),
+        );
+        let [h0, h1] = self.landing_start_height;
+        c.check(
+            h0 >= 0.0 && h0 <= h1 && h1.is_finite(),
+            "delivery3d.landing_start_height",
+            || format!("expected [min, max] with 0 <= min <= max, got [{h0}, {h1}]"),
         );
         c.positive("delivery3d.duration_s", self.duration_s as f64);
         c.positive("delivery3d.bounds_margin", self.bounds_margin as f64);

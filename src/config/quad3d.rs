@@ -139,7 +139,10 @@ impl ActionMapKind {
 /// and are off by default: `action_rate` = −‖a_t − a_{t−1}‖², the action-smoothness
 /// regulariser of SimpleFlight ("What Matters in Learning a Zero-Shot Sim-to-Real RL Policy for
 /// Quadrotor Control"), and `angular_velocity` = −‖ω‖² (body rates, rad/s), as in the reward of
-/// "Learning to Fly in Seconds".
+/// "Learning to Fly in Seconds". `progress` (off by default) pays the closing speed towards the
+/// current goal, (‖e_{t−1}‖ − ‖e_t‖)·control_hz in m/s: potential-based shaping with potential
+/// −‖e‖ (Ng, Harada and Russell, "Policy Invariance under Reward Transformations"), which
+/// still pulls where exp(−‖e‖²) has gone flat, on legs of several metres.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Quad3dReward {
@@ -164,6 +167,8 @@ pub struct Quad3dReward {
     pub action_rate: f32,
     /// Weight of the body-rate penalty −‖ω‖², ω in rad/s.
     pub angular_velocity: f32,
+    /// Weight of the progress term: the closing speed towards the current goal, m/s.
+    pub progress: f32,
     /// Distance to the nearest obstacle below which `clearance` pays 0, m.
     pub clearance_distance: f32,
     /// Roll and pitch limit of the `control` term, degrees.
@@ -183,6 +188,7 @@ impl Default for Quad3dReward {
             stage: 3.0,
             action_rate: 0.0,
             angular_velocity: 0.0,
+            progress: 0.0,
             clearance_distance: 0.2,
             control_tilt_deg: 30.0,
         }
@@ -458,6 +464,7 @@ impl Quad3dConfig {
             ("stage", r.stage),
             ("action_rate", r.action_rate),
             ("angular_velocity", r.angular_velocity),
+            ("progress", r.progress),
         ] {
             c.non_negative(&format!("quad3d.reward.{k}"), v as f64);
         }

@@ -79,6 +79,8 @@ pub const BASE_OBS_DIM: usize = 22;
 /// Values of the goal-relative head before the action history: goal error (3), rotation
 /// matrix (9), velocity (3), body angular velocity (3).
 pub const HEAD_DIM: usize = 18;
+/// A delivered drone has left the pad once it is this far above resting on it, m.
+pub const PAD_HOP: f32 = 0.02;
 /// Range-finder rays of obstacle tasks.
 pub const NUM_RAYS: usize = 10;
 /// Names of the reward terms, in [`Info::terms`](crate::worlds::Info::terms) order.
@@ -92,6 +94,8 @@ pub const REWARD_TERMS: &[&str] = &[
     "stage",
     "action_rate",
     "angular_velocity",
+    "landing",
+    "progress",
 ];
 
 /// Unit directions of the range-finder rays, world frame: eight horizontal every 45° starting
@@ -488,6 +492,8 @@ struct Episode {
     airborne: bool,
     touchdown: Option<TouchdownStats>,
     on_pad: u32,
+    /// Where the drone was before this control step (the progress term's previous distance).
+    previous_position: Vector,
 }
 
 /// Running sums of a tracking episode's error and speed.
@@ -558,6 +564,7 @@ impl Quad3d {
                 airborne: false,
                 touchdown: None,
                 on_pad: 0,
+                previous_position: Vector::ZERO,
             })
             .collect();
         let mut w = Quad3d {
@@ -634,6 +641,12 @@ impl Quad3d {
         }
     }
 
+    /// Drone 0's goals in this episode, in order (a delivery draws its own; other tasks fly the
+    /// task's).
+    pub fn episode_goals(&self) -> &[Vector] {
+        self.goals_of(0)
+    }
+
     /// Drone 0's delivery layout, for a delivery task.
     pub fn layout(&self) -> Option<&layout::Layout> {
         self.episodes[0].layout.as_ref()
@@ -696,6 +709,7 @@ impl Quad3d {
         e.airborne = false;
         e.touchdown = None;
         e.on_pad = 0;
+        e.previous_position = position;
         self.advance_goal(i);
         self.write_obs(i, obs);
     }
@@ -723,11 +737,12 @@ impl Quad3d {
         }
         self.episodes[i].reference = reference;
         self.episodes[i].first_goal = 0;
-        if let Some(spec) = &self.task.delivery {
+        if let Some(spec) = self.task.delivery.clone() {
             self.draw_layout(i, spec.clone(), &mut rng);
             if p.z > self.rest_height() + 0.05 {
-                // An air start (training's curriculum): a phase of the delivery drawn evenly.
-                let (start, goal) = self.draw_phase_start(i, p, &mut rng);
+                // An air start (training's curriculum): a phase of the delivery, drawn with
+                // its weights.
+                let (start, goal) = self.draw_phase_start(i, p, &spec, &mut rng);
                 p = start;
                 self.episodes[i].first_goal = goal;
             }
@@ -760,14 +775,15 @@ impl Quad3d {
     }
 
     /// An air start of drone `i`'s delivery drawn from `rng`, and the goal it starts with: one
-    /// of its three phases, evenly — the take-off (`above_start`, the spawn's air point above
-    /// the start pad; goal 0), the way (within 0.3 m of the cruise line, at least 0.3 m from
-    /// every obstacle; goal 1), the landing (0.2–1.2 m above the destination pad, within 0.2 m
-    /// of its centre; goal 2).
+    /// of its three phases, drawn with `air_start_weights` — the take-off (`above_start`, the
+    /// spawn's air point above the start pad; goal 0), the way (within 0.3 m of the cruise line,
+    /// at least 0.3 m from every obstacle; goal 1), the landing (`landing_start_height` above
+    /// resting on the destination pad, within 0.2 m of its centre; goal 2).
     fn draw_phase_start(
         &self,
         i: usize,
         above_start: Vector,
+        spec: &Delivery3dConfig,
         rng: &mut ChaCha8Rng,
     ) -> (Vector, usize) {
         use rand::Rng;
@@ -780,7 +796,16 @@ impl Quad3d {
                 rng.random_range(-v..=v),
             )
         }
-        match rng.random_range(0..3) {
+        let w = spec.air_start_weights;
+        let u = rng.random::<f32>() * w.iter().sum::<f32>();
+        let phase = if u < w[0] {
+            0
+        } else if u < w[0] + w[1] {
+            1
+        } else {
+            2
+        };
+        match phase {
             0 => (above_start, 0),
             1 => {
                 for _ in 0..100 {
@@ -793,7 +818,15 @@ impl Quad3d {
                 (above_start, 0)
             }
             _ => {
-                let p = Vector::new(pad.x, pad.y, 0.7) + jitter(rng, 0.2, 0.5);
+                let [h0, h1] = spec.landing_start_height;
+                let h = if h1 > h0 { rng.random_range(h0..=h1) } else { h0 };
+                let reach = if h > 0.05 {
+                    0.2
+                } else {
+                    0.35 * spec.touchdown_radius
+                };
+                let side = jitter(rng, reach, 0.0);
+                let p = Vector::new(pad.x + side.x, pad.y + side.y, self.rest_height() + h);
                 (p, 2)
             }
         }
@@ -903,6 +936,7 @@ impl Quad3d {
         let spec = self.task.delivery.as_ref()?;
         let touching = self.sim.fleet().touching_ground(i);
         let contact = self.sim.ground_contact(i);
+        let rest = self.rest_height();
         let e = &mut self.episodes[i];
         let pad = e.layout.as_ref().map_or(Vector::ZERO, |l| l.pad);
         // The delivery is under way once the take-off has reached its waypoint or half its
@@ -933,7 +967,11 @@ impl Quad3d {
                 return Some(Outcome::Crashed);
             }
         }
-        if !touching {
+        // Resting on its legs with thrust near its weight, a drone's contact comes and goes
+        // from one physics step to the next: it has left the pad once it is `PAD_HOP` above
+        // resting on it.
+        let settled = touching || (e.touchdown.is_some() && s.position.z <= rest + PAD_HOP);
+        if !settled {
             // Off the ground (again): the next contact is judged afresh.
             e.on_pad = 0;
             return None;
@@ -956,14 +994,27 @@ impl Quad3d {
             + r.clearance
             + r.control
             + r.precision
-            + r.stage * (self.goals_of(i).len() - 1) as f32
+            + r.stage * self.stages_of(i, true) as f32
+            + self.task.delivery.as_ref().map_or(0.0, |d| d.landing_reward)
+    }
+
+    /// Drone `i`'s progress through its goals, the stage term's count: the goals passed and,
+    /// for a delivery, one more while it sits on the pad after a gentle touchdown (`on_pad`:
+    /// what an episode reaches once delivered), so that staying down pays at once.
+    fn stages_of(&self, i: usize, delivered: bool) -> usize {
+        let e = &self.episodes[i];
+        let landed = self.task.delivery.is_some() && (delivered || e.on_pad > 0);
+        if delivered {
+            self.goals_of(i).len() - 1 + landed as usize
+        } else {
+            e.goal_index + landed as usize
+        }
     }
 
     /// Drone `i`'s reward terms of its current state, in [`REWARD_TERMS`] order, weighted.
     fn reward_terms_of(&self, i: usize, terms: &mut [f32]) {
         let r = &self.cfg.reward;
         let s = self.sim.state_of(i);
-        let goal_index = self.episodes[i].goal_index;
         let e = self.goal_of(i) - s.position;
         let v_err = s.velocity - self.goal_velocity_of(i);
         let e2 = e.length_squared();
@@ -976,9 +1027,34 @@ impl Quad3d {
         terms[3] = r.clearance * (nearest >= r.clearance_distance) as u8 as f32;
         terms[4] = r.control * (roll.abs() <= lim && pitch.abs() <= lim) as u8 as f32;
         terms[5] = r.precision * (-e2 / (r.precision_scale * r.precision_scale)).exp();
-        terms[6] = r.stage * goal_index as f32;
+        terms[6] = r.stage * self.stages_of(i, false) as f32;
         terms[7] = -r.action_rate * self.episodes[i].action_change;
         terms[8] = -r.angular_velocity * s.angvel_body().length_squared();
+        terms[9] = self.landing_term(i, s);
+        let before = (self.goal_of(i) - self.episodes[i].previous_position).length();
+        terms[10] = r.progress * (before - e2.sqrt()) * self.cfg.control_hz as f32;
+    }
+
+    /// A delivery's `landing` term for drone `i` in state `s`: once its goal is the touchdown,
+    /// a slow descent centred on the pad (on the pad, the centring alone); 0 before, and for
+    /// other tasks.
+    fn landing_term(&self, i: usize, s: QuadState) -> f32 {
+        let (Some(spec), e) = (&self.task.delivery, &self.episodes[i]) else {
+            return 0.0;
+        };
+        if e.goal_index + 1 < self.goals_of(i).len() {
+            return 0.0;
+        }
+        let pad = e.layout.as_ref().map_or(Vector::ZERO, |l| l.pad);
+        let off = (s.position.x - pad.x).hypot(s.position.y - pad.y) / spec.touchdown_radius;
+        let centred = (-off * off).exp();
+        let descent = if e.on_pad > 0 {
+            1.0
+        } else {
+            let u = (s.velocity.z + spec.landing_speed) / spec.landing_speed;
+            (-u * u).exp()
+        };
+        spec.landing_reward * centred * descent
     }
 
     /// Advances every drone one control step with its action (4 values each, in drone order),
@@ -992,6 +1068,7 @@ impl Quad3d {
             let action = &actions[i * 4..(i + 1) * 4];
             let a: [f32; 4] = std::array::from_fn(|k| super::clamp_action(Some(action[k])));
             let vehicle = self.sim.vehicle_of(i);
+            e.previous_position = self.sim.state_of(i).position;
             *rpm = e.domain.delay.pass(a).map(|c| vehicle.command_to_rpm(c));
             e.action_change = a
                 .iter()
