@@ -206,7 +206,7 @@ fn the_landing_term_pays_a_slow_centred_descent_and_resting_on_the_pad() {
             .unwrap();
         s.info.terms[k]
     };
-    // Hovering 0.6 m above the pad's centre pays the landing term's hover share, exp(−1).
+    // Before the goal is the touchdown the term pays nothing.
     let mut w = above_the_pad(Vector::ZERO, 0.6);
     let mut obs = vec![0.0; World::obs_dim(&w)];
     let hover = w.step(&[0.0; 4], &mut obs);
@@ -218,16 +218,12 @@ fn the_landing_term_pays_a_slow_centred_descent_and_resting_on_the_pad() {
         pad + Vector::new(0.0, 0.0, w.rest_height() + 0.6),
         &mut obs,
     );
-    // reset_to keeps the episode's goal: still the touchdown.
+    // reset_to keeps the episode's goal: still the touchdown. Waiting above the pad pays
+    // (almost) nothing.
     let weight = 3.0;
     let hover = w.step(&[0.0; 4], &mut obs);
-    assert!(
-        (term(&hover, "landing") - weight * (-1.0f32).exp()).abs() < 0.05,
-        "{}",
-        term(&hover, "landing")
-    );
-    // Descending at about landing_speed pays close to the full weight, and the whole way down
-    // the progress term pays the closing speed.
+    assert!(term(&hover, "landing") < 0.1 * weight, "{}", term(&hover, "landing"));
+    // Descending at about landing_speed pays close to the full weight.
     let mut best: f32 = 0.0;
     for _ in 0..200 {
         let vz = w.sim().state().velocity.z;
@@ -254,4 +250,35 @@ fn a_drone_resting_on_the_pad_with_thrust_near_its_weight_is_delivered() {
     w.reset(4, &mut obs);
     let s = fly(&mut w, [0.6; 4], 40);
     assert!(s.is_none(), "{s:?}");
+}
+
+#[test]
+fn the_progress_term_pays_the_closing_speed_up_to_its_cap() {
+    let progress = |s: &Step| {
+        let k = flightschool::worlds::quad3d::REWARD_TERMS
+            .iter()
+            .position(|t| *t == "progress")
+            .unwrap();
+        s.info.terms[k]
+    };
+    // Off by default.
+    let mut w = delivery3d(&config(&[]));
+    let mut obs = vec![0.0; World::obs_dim(&w)];
+    w.reset(1, &mut obs);
+    assert_eq!(progress(&w.step(&[1.0; 4], &mut obs)), 0.0);
+    // Climbing at full thrust towards the first goal, 1 m above the start pad: the term is the
+    // climb rate (the goal is straight up), until the cap.
+    let c = config(&["quad3d.reward.progress=2.0", "quad3d.reward.progress_speed=0.5"]);
+    let mut w = delivery3d(&c);
+    w.reset(1, &mut obs);
+    let mut seen = Vec::new();
+    for _ in 0..20 {
+        let s = w.step(&[1.0; 4], &mut obs);
+        let vz = w.sim().state().velocity.z;
+        seen.push((progress(&s), vz));
+    }
+    let (early, vz) = seen[3];
+    assert!(early > 0.0 && (early - 2.0 * vz.min(0.5)).abs() < 0.1, "{seen:?}");
+    let (late, vz) = *seen.last().unwrap();
+    assert!(vz > 0.5 && (late - 1.0).abs() < 1e-4, "{seen:?}");
 }

@@ -245,7 +245,7 @@ fn range_readings_match_the_distance_to_a_known_box() {
     w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
     let range = w.sim().vehicle().config().ray_range;
     let rays = &obs[BASE_OBS_DIM..];
-    let dirs = ray_directions();
+    let dirs = ray_directions(8);
     assert_eq!(dirs[0], Vector::X);
     assert!(
         (rays[0] * range - 0.9).abs() < 1e-4,

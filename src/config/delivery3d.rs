@@ -38,11 +38,11 @@ pub struct Delivery3dConfig {
     pub landing_depth: f32,
     /// Paid once on a delivery, besides the rest of the episode at the full rate.
     pub delivered_bonus: f32,
-    /// Weight of the reward's `landing` term. Above the destination pad, once its goal is the
-    /// touchdown, it pays exp(−(d/touchdown_radius)²)·exp(−((v_z + landing_speed)/landing_speed)²)
-    /// per step (d the horizontal distance from the pad's centre): a slow, centred descent,
-    /// which noisy exploration does not find by itself. On the pad after a gentle touchdown it
-    /// pays its horizontal factor alone.
+    /// Weight of the reward's `landing` term. Once the goal is the touchdown it pays
+    /// exp(−(d/touchdown_radius)²)·f(s) per step, d the horizontal distance from the pad's
+    /// centre and s the descent speed over `landing_speed`: f = s up to 1 (nothing for
+    /// hovering), exp(−(s − 1)²) beyond. That is a slow descent centred on the pad, which noisy
+    /// exploration does not find by itself. On the pad after a gentle touchdown f = 1.
     pub landing_reward: f32,
     /// The descent speed the `landing` term pays most for, m/s.
     pub landing_speed: f32,

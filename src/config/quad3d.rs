@@ -54,6 +54,10 @@ pub struct Quad3dConfig {
     pub body_half: [f32; 3],
     /// Length of the range-finder rays (obstacle tasks), m.
     pub ray_range: f32,
+    /// Horizontal range-finder rays of obstacle tasks, evenly spread from +x (besides one up
+    /// and one down). The default 8 leave 45° between rays, 0.8 m apart at 1 m: a 0.2 m pillar
+    /// can hide between them until it is 0.25 m away.
+    pub horizontal_rays: usize,
     /// Reward weights and shapes.
     pub reward: Quad3dReward,
     /// Radius around the final target that counts as there, m.
@@ -91,6 +95,7 @@ impl Default for Quad3dConfig {
             drag: [0.0; 3],
             body_half: [0.045, 0.045, 0.015],
             ray_range: 2.0,
+            horizontal_rays: 8,
             reward: Quad3dReward::default(),
             success_radius: 0.1,
             success_hold_s: 1.0,
@@ -140,8 +145,8 @@ impl ActionMapKind {
 /// regulariser of SimpleFlight ("What Matters in Learning a Zero-Shot Sim-to-Real RL Policy for
 /// Quadrotor Control"), and `angular_velocity` = −‖ω‖² (body rates, rad/s), as in the reward of
 /// "Learning to Fly in Seconds". `progress` (off by default) pays the closing speed towards the
-/// current goal, (‖e_{t−1}‖ − ‖e_t‖)·control_hz in m/s: potential-based shaping with potential
-/// −‖e‖ (Ng, Harada and Russell, "Policy Invariance under Reward Transformations"), which
+/// current goal, (‖e_{t−1}‖ − ‖e_t‖)·control_hz in m/s up to `progress_speed`: potential-based
+/// shaping with potential −‖e‖ (Ng, Harada and Russell, "Policy Invariance under Reward Transformations"), which
 /// still pulls where exp(−‖e‖²) has gone flat, on legs of several metres.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -169,6 +174,9 @@ pub struct Quad3dReward {
     pub angular_velocity: f32,
     /// Weight of the progress term: the closing speed towards the current goal, m/s.
     pub progress: f32,
+    /// The progress term pays closing speeds up to this one, m/s: faster flight earns nothing
+    /// more (it tilts the airframe towards its limit).
+    pub progress_speed: f32,
     /// Distance to the nearest obstacle below which `clearance` pays 0, m.
     pub clearance_distance: f32,
     /// Roll and pitch limit of the `control` term, degrees.
@@ -189,6 +197,7 @@ impl Default for Quad3dReward {
             action_rate: 0.0,
             angular_velocity: 0.0,
             progress: 0.0,
+            progress_speed: 0.5,
             clearance_distance: 0.2,
             control_tilt_deg: 30.0,
         }
@@ -453,6 +462,11 @@ impl Quad3dConfig {
             c.positive("quad3d.body_half", v as f64);
         }
         c.positive("quad3d.ray_range", self.ray_range as f64);
+        c.check(
+            (4..=64).contains(&self.horizontal_rays),
+            "quad3d.horizontal_rays",
+            || format!("expected 4 to 64 rays, got {}", self.horizontal_rays),
+        );
         let r = &self.reward;
         for (k, v) in [
             ("position", r.position),
@@ -469,6 +483,7 @@ impl Quad3dConfig {
             c.non_negative(&format!("quad3d.reward.{k}"), v as f64);
         }
         c.positive("quad3d.reward.precision_scale", r.precision_scale as f64);
+        c.positive("quad3d.reward.progress_speed", r.progress_speed as f64);
         c.non_negative(
             "quad3d.reward.clearance_distance",
             r.clearance_distance as f64,

@@ -81,7 +81,8 @@ pub const BASE_OBS_DIM: usize = 22;
 pub const HEAD_DIM: usize = 18;
 /// A delivered drone has left the pad once it is this far above resting on it, m.
 pub const PAD_HOP: f32 = 0.02;
-/// Range-finder rays of obstacle tasks.
+/// Range-finder rays of obstacle tasks with the default `quad3d.horizontal_rays` (8, plus up
+/// and down).
 pub const NUM_RAYS: usize = 10;
 /// Names of the reward terms, in [`Info::terms`](crate::worlds::Info::terms) order.
 pub const REWARD_TERMS: &[&str] = &[
@@ -98,17 +99,17 @@ pub const REWARD_TERMS: &[&str] = &[
     "progress",
 ];
 
-/// Unit directions of the range-finder rays, world frame: eight horizontal every 45° starting
-/// at +x, then straight up and straight down.
-pub fn ray_directions() -> [Vector; NUM_RAYS] {
-    let mut d = [Vector::ZERO; NUM_RAYS];
-    for (i, di) in d.iter_mut().take(8).enumerate() {
-        let a = i as f32 * std::f32::consts::FRAC_PI_4;
-        *di = Vector::new(a.cos(), a.sin(), 0.0);
-    }
-    d[8] = Vector::Z;
-    d[9] = -Vector::Z;
-    d
+/// Unit directions of the range-finder rays, world frame: `horizontal` rays evenly spread
+/// starting at +x (the default 8: every 45°), then straight up and straight down.
+pub fn ray_directions(horizontal: usize) -> Vec<Vector> {
+    let step = std::f32::consts::TAU / horizontal as f32;
+    (0..horizontal)
+        .map(|i| {
+            let a = i as f32 * step;
+            Vector::new(a.cos(), a.sin(), 0.0)
+        })
+        .chain([Vector::Z, -Vector::Z])
+        .collect()
 }
 
 /// One drone of a [`QuadSim`]: its vehicle model, its wind, and its state at the physics step
@@ -536,6 +537,8 @@ pub struct Quad3d {
     times: Option<StepTimes>,
     /// Each drone's rotor commands for the control step being flown.
     rpm_cmds: Vec<[f32; 4]>,
+    /// The range finders' directions (none without obstacles).
+    rays: Vec<Vector>,
 }
 
 impl Quad3d {
@@ -567,7 +570,13 @@ impl Quad3d {
                 previous_position: Vector::ZERO,
             })
             .collect();
+        let rays = if task.rays {
+            ray_directions(cfg.horizontal_rays)
+        } else {
+            Vec::new()
+        };
         let mut w = Quad3d {
+            rays,
             cfg,
             task,
             sim,
@@ -912,11 +921,9 @@ impl Quad3d {
         }
         if self.task.rays {
             let range = self.cfg.ray_range;
-            for (o, d) in obs[rays_at..rays_at + NUM_RAYS]
-                .iter_mut()
-                .zip(ray_directions())
-            {
-                *o = self.sim.cast_ray(s.position, d, range) / range;
+            let n = self.rays.len();
+            for (o, d) in obs[rays_at..rays_at + n].iter_mut().zip(&self.rays) {
+                *o = self.sim.cast_ray(s.position, *d, range) / range;
             }
         }
         if self.task.goals.len() > 1 {
@@ -1032,12 +1039,14 @@ impl Quad3d {
         terms[8] = -r.angular_velocity * s.angvel_body().length_squared();
         terms[9] = self.landing_term(i, s);
         let before = (self.goal_of(i) - self.episodes[i].previous_position).length();
-        terms[10] = r.progress * (before - e2.sqrt()) * self.cfg.control_hz as f32;
+        let closing = (before - e2.sqrt()) * self.cfg.control_hz as f32;
+        terms[10] = r.progress * closing.min(r.progress_speed);
     }
 
     /// A delivery's `landing` term for drone `i` in state `s`: once its goal is the touchdown,
-    /// a slow descent centred on the pad (on the pad, the centring alone); 0 before, and for
-    /// other tasks.
+    /// a slow descent centred on the pad — rising linearly with the descent speed up to
+    /// `landing_speed`, falling off as a Gaussian beyond it (on the pad, the centring alone);
+    /// 0 before, and for other tasks.
     fn landing_term(&self, i: usize, s: QuadState) -> f32 {
         let (Some(spec), e) = (&self.task.delivery, &self.episodes[i]) else {
             return 0.0;
@@ -1048,11 +1057,14 @@ impl Quad3d {
         let pad = e.layout.as_ref().map_or(Vector::ZERO, |l| l.pad);
         let off = (s.position.x - pad.x).hypot(s.position.y - pad.y) / spec.touchdown_radius;
         let centred = (-off * off).exp();
+        let down = -s.velocity.z / spec.landing_speed;
         let descent = if e.on_pad > 0 {
             1.0
+        } else if down <= 1.0 {
+            // Nothing for hovering (or climbing): it must not pay to wait above the pad.
+            down.max(0.0)
         } else {
-            let u = (s.velocity.z + spec.landing_speed) / spec.landing_speed;
-            (-u * u).exp()
+            (-(down - 1.0) * (down - 1.0)).exp()
         };
         spec.landing_reward * centred * descent
     }
@@ -1191,7 +1203,7 @@ impl World for Quad3d {
                 .tracking
                 .as_ref()
                 .map_or(0, |t| 3 + 3 * t.future_points)
-            + if self.task.rays { NUM_RAYS } else { 0 }
+            + self.rays.len()
             + (self.task.goals.len() > 1) as usize
     }
 
@@ -1440,7 +1452,7 @@ impl ReplayView for Quad3d {
             }
         }
         if self.task.rays {
-            names.extend(numbered("range", NUM_RAYS));
+            names.extend(numbered("range", self.rays.len()));
         }
         if self.task.goals.len() > 1 {
             names.push("waypoints_left".to_string());
