@@ -214,15 +214,16 @@ fn the_landing_term_pays_a_slow_centred_descent_and_resting_on_the_pad() {
     let mut w = landing_starts(0.6);
     w.reset(3, &mut obs);
     let pad = w.layout().unwrap().pad;
-    w.reset_to(
-        pad + Vector::new(0.0, 0.0, w.rest_height() + 0.6),
-        &mut obs,
-    );
+    w.reset_to(pad + Vector::new(0.0, 0.0, w.rest_height() + 0.6), &mut obs);
     // reset_to keeps the episode's goal: still the touchdown. Waiting above the pad pays
     // (almost) nothing.
     let weight = 3.0;
     let hover = w.step(&[0.0; 4], &mut obs);
-    assert!(term(&hover, "landing") < 0.1 * weight, "{}", term(&hover, "landing"));
+    assert!(
+        term(&hover, "landing") < 0.1 * weight,
+        "{}",
+        term(&hover, "landing")
+    );
     // Descending at about landing_speed pays close to the full weight.
     let mut best: f32 = 0.0;
     for _ in 0..200 {
@@ -268,7 +269,10 @@ fn the_progress_term_pays_the_closing_speed_up_to_its_cap() {
     assert_eq!(progress(&w.step(&[1.0; 4], &mut obs)), 0.0);
     // Climbing at full thrust towards the first goal, 1 m above the start pad: the term is the
     // climb rate (the goal is straight up), until the cap.
-    let c = config(&["quad3d.reward.progress=2.0", "quad3d.reward.progress_speed=0.5"]);
+    let c = config(&[
+        "quad3d.reward.progress=2.0",
+        "quad3d.reward.progress_speed=0.5",
+    ]);
     let mut w = delivery3d(&c);
     w.reset(1, &mut obs);
     let mut seen = Vec::new();
@@ -278,7 +282,10 @@ fn the_progress_term_pays_the_closing_speed_up_to_its_cap() {
         seen.push((progress(&s), vz));
     }
     let (early, vz) = seen[3];
-    assert!(early > 0.0 && (early - 2.0 * vz.min(0.5)).abs() < 0.1, "{seen:?}");
+    assert!(
+        early > 0.0 && (early - 2.0 * vz.min(0.5)).abs() < 0.1,
+        "{seen:?}"
+    );
     let (late, vz) = *seen.last().unwrap();
     assert!(vz > 0.5 && (late - 1.0).abs() < 1e-4, "{seen:?}");
 }

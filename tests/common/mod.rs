@@ -1,9 +1,7 @@
 //! Helpers the learning tests share: a shipped config cut to a bounded run, and a training run
 //! in a temporary directory.
 
-use flightschool::checkpoint::load_policy;
 use flightschool::config::Config;
-use flightschool::policy::ActorCritic;
 use flightschool::train::{train, TrainOptions, TrainReport};
 use std::path::Path;
 
@@ -22,14 +20,7 @@ pub fn shipped_config(file: &str, steps: u64, eval_episodes: usize) -> Config {
 }
 
 /// Trains `config` in a temporary run directory (removed afterwards) and returns the report.
-#[allow(dead_code)] // each test binary compiles this module; not all of them use both helpers
 pub fn train_in_temp(config: &Config, tag: &str) -> TrainReport {
-    train_and_load(config, tag).0
-}
-
-/// Trains `config` in a temporary run directory (removed afterwards) and returns the report
-/// and the final policy.
-pub fn train_and_load(config: &Config, tag: &str) -> (TrainReport, ActorCritic) {
     let dir = std::env::temp_dir().join(format!("flightschool-{tag}-{}", std::process::id()));
     let report = train(
         config,
@@ -39,7 +30,6 @@ pub fn train_and_load(config: &Config, tag: &str) -> (TrainReport, ActorCritic) 
         },
     )
     .unwrap();
-    let (policy, _, _) = load_policy(&report.run_dir.join("final.safetensors")).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
-    (report, policy)
+    report
 }

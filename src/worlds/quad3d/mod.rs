@@ -828,7 +828,11 @@ impl Quad3d {
             }
             _ => {
                 let [h0, h1] = spec.landing_start_height;
-                let h = if h1 > h0 { rng.random_range(h0..=h1) } else { h0 };
+                let h = if h1 > h0 {
+                    rng.random_range(h0..=h1)
+                } else {
+                    h0
+                };
                 let reach = if h > 0.05 {
                     0.2
                 } else {
@@ -1002,7 +1006,11 @@ impl Quad3d {
             + r.control
             + r.precision
             + r.stage * self.stages_of(i, true) as f32
-            + self.task.delivery.as_ref().map_or(0.0, |d| d.landing_reward)
+            + self
+                .task
+                .delivery
+                .as_ref()
+                .map_or(0.0, |d| d.landing_reward)
     }
 
     /// Drone `i`'s progress through its goals, the stage term's count: the goals passed and,
