@@ -391,7 +391,11 @@ fn wrong_types_bad_toml_and_bad_overrides_are_refused() {
 #[test]
 fn every_config_file_loads() {
     let mut n = 0;
-    for entry in std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/configs")).unwrap() {
+    let dirs = ["/configs", "/configs/experimental"];
+    let entries = dirs
+        .iter()
+        .flat_map(|d| std::fs::read_dir(format!("{}{d}", env!("CARGO_MANIFEST_DIR"))).unwrap());
+    for entry in entries {
         let path = entry.unwrap().path();
         let name = path.file_name().unwrap().to_string_lossy().to_string();
         if path.extension().is_some_and(|e| e == "toml") && !name.starts_with("sweep") {
