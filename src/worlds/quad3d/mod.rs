@@ -493,7 +493,8 @@ struct Episode {
     airborne: bool,
     touchdown: Option<TouchdownStats>,
     on_pad: u32,
-    /// Where the drone was before this control step (the progress term's previous distance).
+    /// Where the drone was before this control step (the progress term's previous distance):
+    /// its start, then each step's end position.
     previous_position: Vector,
 }
 
@@ -747,7 +748,7 @@ impl Quad3d {
         self.episodes[i].reference = reference;
         self.episodes[i].first_goal = 0;
         if let Some(spec) = self.task.delivery.clone() {
-            self.draw_layout(i, spec.clone(), &mut rng);
+            self.draw_layout(i, &spec, &mut rng);
             if p.z > self.rest_height() + 0.05 {
                 // An air start (training's curriculum): a phase of the delivery, drawn with
                 // its weights.
@@ -766,9 +767,9 @@ impl Quad3d {
     /// Draws drone `i`'s delivery layout from `rng` and rebuilds its scene with it (a delivery
     /// world flies one drone). Should no draw leave a clear path (the config's check draws with
     /// seed 0, other seeds may differ), the episode flies the fixed obstacles alone.
-    fn draw_layout(&mut self, i: usize, spec: Delivery3dConfig, rng: &mut ChaCha8Rng) {
+    fn draw_layout(&mut self, i: usize, spec: &Delivery3dConfig, rng: &mut ChaCha8Rng) {
         assert_eq!(self.episodes.len(), 1, "a delivery world flies one drone");
-        let l = layout::draw(&spec, rng).unwrap_or_else(|_| layout::Layout {
+        let l = layout::draw(spec, rng).unwrap_or_else(|_| layout::Layout {
             start: Vector::ZERO,
             pad: Vector::new(spec.pad_distance[0], 0.0, 0.0),
             obstacles: spec.obstacles.clone(),
@@ -948,8 +949,8 @@ impl Quad3d {
         let touching = self.sim.fleet().touching_ground(i);
         let contact = self.sim.ground_contact(i);
         let rest = self.rest_height();
+        let pad = self.pad_of(i);
         let e = &mut self.episodes[i];
-        let pad = e.layout.as_ref().map_or(Vector::ZERO, |l| l.pad);
         // The delivery is under way once the take-off has reached its waypoint or half its
         // height; until then the ground is where it starts, not a touchdown.
         if e.goal_index >= 1 || s.position.z > 0.5 * spec.cruise_height {
@@ -1005,7 +1006,8 @@ impl Quad3d {
             + r.clearance
             + r.control
             + r.precision
-            + r.stage * self.stages_of(i, true) as f32
+            // Every goal passed, and for a delivery the stage of sitting on the pad.
+            + r.stage * (self.goals_of(i).len() - 1 + self.task.delivery.is_some() as usize) as f32
             + self
                 .task
                 .delivery
@@ -1014,16 +1016,19 @@ impl Quad3d {
     }
 
     /// Drone `i`'s progress through its goals, the stage term's count: the goals passed and,
-    /// for a delivery, one more while it sits on the pad after a gentle touchdown (`on_pad`:
-    /// what an episode reaches once delivered), so that staying down pays at once.
-    fn stages_of(&self, i: usize, delivered: bool) -> usize {
+    /// for a delivery, one more while it sits on the pad after a gentle touchdown, so that
+    /// staying down pays at once.
+    fn stages_of(&self, i: usize) -> usize {
         let e = &self.episodes[i];
-        let landed = self.task.delivery.is_some() && (delivered || e.on_pad > 0);
-        if delivered {
-            self.goals_of(i).len() - 1 + landed as usize
-        } else {
-            e.goal_index + landed as usize
-        }
+        e.goal_index + (self.task.delivery.is_some() && e.on_pad > 0) as usize
+    }
+
+    /// Centre of drone `i`'s destination pad (a delivery's; the origin for other tasks).
+    fn pad_of(&self, i: usize) -> Vector {
+        self.episodes[i]
+            .layout
+            .as_ref()
+            .map_or(Vector::ZERO, |l| l.pad)
     }
 
     /// Drone `i`'s reward terms of its current state, in [`REWARD_TERMS`] order, weighted.
@@ -1042,7 +1047,7 @@ impl Quad3d {
         terms[3] = r.clearance * (nearest >= r.clearance_distance) as u8 as f32;
         terms[4] = r.control * (roll.abs() <= lim && pitch.abs() <= lim) as u8 as f32;
         terms[5] = r.precision * (-e2 / (r.precision_scale * r.precision_scale)).exp();
-        terms[6] = r.stage * self.stages_of(i, false) as f32;
+        terms[6] = r.stage * self.stages_of(i) as f32;
         terms[7] = -r.action_rate * self.episodes[i].action_change;
         terms[8] = -r.angular_velocity * s.angvel_body().length_squared();
         terms[9] = self.landing_term(i, s);
@@ -1062,7 +1067,7 @@ impl Quad3d {
         if e.goal_index + 1 < self.goals_of(i).len() {
             return 0.0;
         }
-        let pad = e.layout.as_ref().map_or(Vector::ZERO, |l| l.pad);
+        let pad = self.pad_of(i);
         let off = (s.position.x - pad.x).hypot(s.position.y - pad.y) / spec.touchdown_radius;
         let centred = (-off * off).exp();
         let down = -s.velocity.z / spec.landing_speed;
@@ -1088,7 +1093,6 @@ impl Quad3d {
             let action = &actions[i * 4..(i + 1) * 4];
             let a: [f32; 4] = std::array::from_fn(|k| super::clamp_action(Some(action[k])));
             let vehicle = self.sim.vehicle_of(i);
-            e.previous_position = self.sim.state_of(i).position;
             *rpm = e.domain.delay.pass(a).map(|c| vehicle.command_to_rpm(c));
             e.action_change = a
                 .iter()
@@ -1191,6 +1195,7 @@ impl Quad3d {
                 .map_or(0.0, |d| d.delivered_bonus);
             info.terms[6] += remaining as f32 * self.full_rate(i) + bonus;
         }
+        self.episodes[i].previous_position = p;
         laps.lap(&mut t.rules);
         self.write_obs(i, obs);
         laps.lap(&mut t.observation);
