@@ -97,3 +97,45 @@ fn a_fleet_resumes_its_episodes_exactly() {
         assert!(fly(&mut env, 200, 2) == fly(&mut resumed, 200, 2), "{name}");
     }
 }
+
+/// Where a body at `speed` m/s along +x ends after 0.1 s in a fleet at `hz` with a wall of half
+/// thickness `half` at x = 0.5 (it starts at x = 0, in the air), and whether the fleet sweeps.
+fn shoot_at_wall(half: f32, speed: f32, hz: u32) -> (f32, bool) {
+    use flightschool::config::Obstacle;
+    use flightschool::worlds::vehicles::{fleet::Fleet, scene::vehicle_body};
+    use rapier3d::prelude::{Rotation, Vector};
+    let wall = Obstacle::Box {
+        centre: [0.5, 0.0, 1.0],
+        half_extents: [half, 1.0, 1.0],
+    };
+    let drone = vehicle_body(
+        Vector::new(0.0, 0.0, 1.0),
+        Rotation::IDENTITY,
+        0.027,
+        [1.4e-5, 1.4e-5, 2.2e-5],
+        [0.045, 0.045, 0.015],
+    );
+    let mut fleet = Fleet::new(0.0, hz, &[wall], vec![drone]);
+    fleet
+        .body_mut(0)
+        .set_linvel(Vector::new(speed, 0.0, 0.0), true);
+    for _ in 0..(hz / 10) {
+        fleet.step();
+    }
+    let sweeps = fleet.physics().integration_parameters.max_ccd_substeps > 0;
+    (fleet.body(0).translation().x, sweeps)
+}
+
+#[test]
+fn a_fleet_sweeps_fast_bodies_only_where_a_wall_is_thin_enough_to_cross_in_a_step() {
+    // Thick walls: no sweep, and a fast drone still stops at the wall.
+    let (x, sweeps) = shoot_at_wall(0.1, 20.0, 240);
+    assert!(!sweeps && x < 0.5, "x = {x}, sweeps = {sweeps}");
+    // A 1 cm wall at 240 Hz could be crossed in one step at 24 m/s: the fleet sweeps, and the
+    // drone does not pass through it at 80 m/s (33 cm a step; without the sweep it does).
+    let (x, sweeps) = shoot_at_wall(0.005, 80.0, 240);
+    assert!(sweeps && x < 0.5, "x = {x}, sweeps = {sweeps}");
+    // A slower physics rate needs thicker walls to go without: 5 cm at 60 Hz.
+    assert!(shoot_at_wall(0.05, 1.0, 60).1);
+    assert!(!shoot_at_wall(0.25, 1.0, 60).1);
+}
