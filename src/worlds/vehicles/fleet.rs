@@ -29,24 +29,6 @@ fn scenery_groups() -> InteractionGroups {
     InteractionGroups::new(SCENERY, VEHICLES, InteractionTestMode::And)
 }
 
-/// The speed (m/s) up to which the vehicles are taken to fly when rapier's sweep of fast bodies
-/// is left out.
-///
-/// rapier sweeps fast bodies against fixed colliders (its continuous collision detection, CCD),
-/// so that they cannot pass through a thin wall between two steps. That sweep was a fifth of a
-/// flying drone's physics cost, and it changed none of the recorded trajectories
-/// (`tests/world_golden.rs`). To pass through a piece of scenery of half size `h` between two
-/// steps, a vehicle must travel more than `2h` in one step. So a world keeps the sweep when some
-/// obstacle is thinner than this speed allows at its physics rate: at 240 Hz, any half size
-/// under 5 cm. The ground is a 1 m slab.
-pub const SWEEP_FREE_SPEED: f32 = 24.0;
-
-/// Whether a vehicle flying at [`SWEEP_FREE_SPEED`] could cross obstacle `o` within one physics
-/// step of `dt` seconds.
-fn needs_sweep(o: &Obstacle, dt: f32) -> bool {
-    o.sizes().iter().any(|&s| 2.0 * s < SWEEP_FREE_SPEED * dt)
-}
-
 /// A collider for an obstacle description.
 pub fn obstacle_collider(o: &Obstacle) -> Collider {
     let upright = Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0);
@@ -111,10 +93,6 @@ impl Fleet {
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vector::new(0.0, 0.0, -gravity);
         physics.integration_parameters.dt = 1.0 / physics_hz as f32;
-        let dt = physics.integration_parameters.dt;
-        if !obstacles.iter().any(|o| needs_sweep(o, dt)) {
-            physics.integration_parameters.max_ccd_substeps = 0;
-        }
         // A fleet's tree holds a few dozen colliders, so rebalancing it each step (rapier's
         // default) costs a tenth of a flying drone's step and buys no faster queries. Without it
         // the tree is still refitted every step, and every trajectory stays bit for bit the same.
