@@ -31,8 +31,14 @@ pub struct Delivery3dConfig {
     pub hold_s: f32,
     /// Height of the cruise waypoints above the pads, m.
     pub cruise_height: f32,
-    /// Distance at which the goal moves on to the next waypoint, m.
+    /// The descent starts once the drone is within this horizontal distance of the
+    /// destination pad's centre, at any height (the cruise point above the pad is a column, so
+    /// the policy cannot settle into hovering just above or below it), m.
     pub switch_radius: f32,
+    /// The take-off waypoint above the start pad counts as reached within this distance, m.
+    /// The climb need not be precise: within 0.1 m, PPO settled on some seeds into hovering
+    /// 0.4 m short of it.
+    pub takeoff_radius: f32,
     /// The last goal lies this far below the pad's surface, so that the reward keeps growing
     /// until the touchdown, m.
     pub landing_depth: f32,
@@ -90,6 +96,7 @@ impl Default for Delivery3dConfig {
             hold_s: 0.5,
             cruise_height: 1.0,
             switch_radius: 0.2,
+            takeoff_radius: 0.3,
             landing_depth: 0.1,
             delivered_bonus: 100.0,
             landing_reward: 3.0,
@@ -132,6 +139,7 @@ impl Delivery3dConfig {
         c.non_negative("delivery3d.hold_s", self.hold_s as f64);
         c.positive("delivery3d.cruise_height", self.cruise_height as f64);
         c.positive("delivery3d.switch_radius", self.switch_radius as f64);
+        c.positive("delivery3d.takeoff_radius", self.takeoff_radius as f64);
         c.non_negative("delivery3d.landing_depth", self.landing_depth as f64);
         c.non_negative("delivery3d.delivered_bonus", self.delivered_bonus as f64);
         c.non_negative("delivery3d.landing_reward", self.landing_reward as f64);

@@ -897,11 +897,24 @@ impl Quad3d {
         }
     }
 
+    /// Whether a drone at `p` has reached goal `k` of `goals` and moves on. A mission's
+    /// waypoint is reached within `switch_radius`. A delivery's take-off waypoint is reached
+    /// within `takeoff_radius`; its cruise point above the destination pad within
+    /// `switch_radius` of the pad's vertical axis, at any height.
+    fn reached(&self, goals: &[Vector], k: usize, p: Vector) -> bool {
+        let e = goals[k] - p;
+        match (&self.task.delivery, k) {
+            (Some(d), 0) => e.length() <= d.takeoff_radius,
+            (Some(d), 1) => e.x.hypot(e.y) <= d.switch_radius,
+            _ => e.length() <= self.task.switch_radius,
+        }
+    }
+
     fn advance_goal(&mut self, i: usize) {
         let p = self.sim.state_of(i).position;
         let mut k = self.episodes[i].goal_index;
         let goals = self.goals_of(i);
-        while k + 1 < goals.len() && (goals[k] - p).length() <= self.task.switch_radius {
+        while k + 1 < goals.len() && self.reached(goals, k, p) {
             k += 1;
         }
         self.episodes[i].goal_index = k;
