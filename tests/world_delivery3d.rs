@@ -289,3 +289,39 @@ fn the_progress_term_pays_the_closing_speed_up_to_its_cap() {
     let (late, vz) = *seen.last().unwrap();
     assert!(vz > 0.5 && (late - 1.0).abs() < 1e-4, "{seen:?}");
 }
+
+#[test]
+fn the_route_frame_turns_the_observation_and_the_rays_with_the_episodes_bearing() {
+    let world = config(&[]);
+    let route = config(&["delivery3d.route_frame=true"]);
+    let (mut w, mut r) = (delivery3d(&world), delivery3d(&route));
+    assert_eq!(World::obs_dim(&w), World::obs_dim(&r));
+    assert_eq!(w.observation_names(), r.observation_names());
+    let names = r.observation_names();
+    let at = |name: &str| names.iter().position(|n| n == name).unwrap();
+    let (mut ow, mut or) = (vec![0.0; World::obs_dim(&w)], vec![0.0; World::obs_dim(&r)]);
+    let mut hits = 0;
+    for seed in 0..10 {
+        w.reset(seed, &mut ow);
+        r.reset(seed, &mut or);
+        // The same episode: the same layout, the same state.
+        let pad = r.layout().unwrap().pad;
+        assert_eq!(w.layout().unwrap().pad, pad);
+        let bearing = pad.y.atan2(pad.x);
+        // Resting level on the pad, the body's x axis seen from the route's frame points at
+        // minus the bearing; in the world's frame at 0.
+        let (c, s) = (bearing.cos(), bearing.sin());
+        assert!((or[at("rotation_0")] - c).abs() < 1e-5, "seed {seed}");
+        assert!((or[at("rotation_3")] + s).abs() < 1e-5, "seed {seed}");
+        assert!((ow[at("rotation_0")] - 1.0).abs() < 1e-5);
+        // The first horizontal ray looks along the route.
+        let range = route.quad3d.ray_range;
+        let p = r.sim().state().position;
+        let dir = Vector::new(c, s, 0.0);
+        let expected = r.sim().cast_ray(p, dir, range) / range;
+        assert!((or[at("range_0")] - expected).abs() < 1e-6, "seed {seed}");
+        hits += (expected < 1.0) as usize;
+    }
+    // The obstacles stand along the route, so that ray sees some of them.
+    assert!(hits > 0);
+}

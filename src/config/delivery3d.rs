@@ -77,6 +77,11 @@ pub struct Delivery3dConfig {
     /// drawn uniformly. Starts within 0.05 m of the pad lie within 0.35 × `touchdown_radius` of
     /// its centre (0 starts at rest on it), higher ones within 0.2 m.
     pub landing_start_height: [f32; 2],
+    /// Express the observation in the route's frame: its x axis points from the start pad
+    /// towards the destination pad (the episode's bearing, fixed for the episode), so every
+    /// delivery looks alike to the policy, and the horizontal rays turn with it (the first
+    /// points along the route). Off, the observation's axes are the world's.
+    pub route_frame: bool,
     /// Episode length, s (truncation).
     pub duration_s: f32,
     /// The bounds reach the farthest pad distance plus this margin around the origin (up to 3 m
@@ -110,6 +115,7 @@ impl Default for Delivery3dConfig {
             air_start_fraction: 0.0,
             air_start_weights: [1.0, 1.0, 1.0],
             landing_start_height: [0.2, 1.2],
+            route_frame: false,
             duration_s: 25.0,
             bounds_margin: 1.0,
         }

@@ -496,6 +496,9 @@ struct Episode {
     /// Where the drone was before this control step (the progress term's previous distance):
     /// its start, then each step's end position.
     previous_position: Vector,
+    /// World → observation frame: the route's for a delivery with `delivery3d.route_frame`
+    /// (a turn about z by minus the episode's bearing); `None`: the world's.
+    frame: Option<Rotation>,
 }
 
 /// Running sums of a tracking episode's error and speed.
@@ -569,6 +572,7 @@ impl Quad3d {
                 touchdown: None,
                 on_pad: 0,
                 previous_position: Vector::ZERO,
+                frame: None,
             })
             .collect();
         let rays = if task.rays {
@@ -781,6 +785,9 @@ impl Quad3d {
         let e = &mut self.episodes[i];
         let landing = Vector::new(0.0, 0.0, -spec.landing_depth);
         e.goals = vec![l.start + up, l.pad + up, l.pad + landing];
+        e.frame = spec
+            .route_frame
+            .then(|| Rotation::from_rotation_z(-l.pad.y.atan2(l.pad.x)));
         e.layout = Some(l);
     }
 
@@ -925,9 +932,13 @@ impl Quad3d {
         let err = self.goal_of(i) - s.position;
         let t = self.time_of(&self.episodes[i]);
         let e = &mut self.episodes[i];
-        let head = [err, s.velocity, s.angvel_body()];
-        let mut rays_at =
-            write_goal_relative(obs, head, s.rotation, &e.history, &mut e.domain.noise);
+        let frame = e.frame;
+        let (err, velocity, rotation) = match frame {
+            Some(f) => (f * err, f * s.velocity, f * s.rotation),
+            None => (err, s.velocity, s.rotation),
+        };
+        let head = [err, velocity, s.angvel_body()];
+        let mut rays_at = write_goal_relative(obs, head, rotation, &e.history, &mut e.domain.noise);
         if let (Some(r), Some(spec)) = (&e.reference, &self.task.tracking) {
             obs[rays_at..rays_at + 3].copy_from_slice(&r.velocity(t).to_array());
             rays_at += 3;
@@ -940,8 +951,10 @@ impl Quad3d {
         if self.task.rays {
             let range = self.cfg.ray_range;
             let n = self.rays.len();
+            let to_world = frame.map(|f| f.inverse());
             for (o, d) in obs[rays_at..rays_at + n].iter_mut().zip(&self.rays) {
-                *o = self.sim.cast_ray(s.position, *d, range) / range;
+                let dir = to_world.map_or(*d, |f| f * *d);
+                *o = self.sim.cast_ray(s.position, dir, range) / range;
             }
         }
         if self.task.goals.len() > 1 {
