@@ -8,24 +8,16 @@
 
 mod common;
 
-use flightschool::eval::{evaluate, run_random_episodes, summarise, EvalOptions};
-use flightschool::train::build;
-
 #[test]
 #[ignore = "longer learning check (about a minute): cargo test --release -- --ignored"]
 fn ppo_learns_a_short_delivery() {
     let mut config = common::shipped_config("delivery3d-open-ppo.toml", 2_000_000, 20);
     config.delivery3d.pad_distance = [1.5, 2.0];
-    let opts = EvalOptions {
-        episodes: 20,
-        seed: config.train.seed.wrapping_add(1),
-        ..EvalOptions::default()
-    };
-    let random = summarise(&run_random_episodes(&config, &opts).unwrap(), &opts);
-    let (mut untrained, _, _) = build(&config).unwrap();
-    let before = evaluate(&mut untrained, &config, &opts).unwrap();
-    let report = common::train_in_temp(&config, "delivery3d");
-    let after = report.final_eval;
+    let common::Compared {
+        random,
+        untrained: before,
+        trained: after,
+    } = common::train_and_compare(&config, "delivery3d", 20);
     let delivered = |r: &flightschool::eval::EvalReport| r.success_rate;
     println!(
         "delivered: random {:.0}%, untrained {:.0}%, trained {:.0}% ({:?})",

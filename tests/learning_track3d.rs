@@ -5,25 +5,17 @@
 
 mod common;
 
-use flightschool::eval::{evaluate, run_random_episodes, summarise, EvalOptions};
-use flightschool::train::build;
-
 #[test]
 fn ppo_learns_to_follow_the_slow_figure_eight() {
     let mut config = common::shipped_config("track3d-ppo.toml", 600_000, 20);
     config.track3d.train_shapes = vec![flightschool::config::TrajectoryShape::FigureEight];
     config.track3d.train_period_s = [10.0, 16.0];
     config.track3d.period_s = 15.0;
-    let opts = EvalOptions {
-        episodes: 20,
-        seed: config.train.seed.wrapping_add(1),
-        ..EvalOptions::default()
-    };
-    let random = summarise(&run_random_episodes(&config, &opts).unwrap(), &opts);
-    let (mut untrained, _, _) = build(&config).unwrap();
-    let before = evaluate(&mut untrained, &config, &opts).unwrap();
-    let report = common::train_in_temp(&config, "track3d");
-    let after = report.final_eval;
+    let common::Compared {
+        random,
+        untrained: before,
+        trained: after,
+    } = common::train_and_compare(&config, "track3d", 20);
     let rmse = |r: &flightschool::eval::EvalReport| r.position_rmse_m.unwrap_or(f64::INFINITY);
     println!(
         "random: success {:.0}%, crashed {:.0}%; untrained RMSE {:.3} m; trained RMSE {:.3} m, success {:.0}%",
