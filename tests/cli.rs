@@ -794,6 +794,14 @@ fn eval_set_changes_the_world_and_refuses_what_the_network_depends_on() {
             .unwrap();
         assert_one_clear_line(&out, words);
     }
+    // The observation's frame is part of what the network was trained on.
+    let out = bin()
+        .arg("eval")
+        .arg(zoo.join("delivery3d-open-ppo.safetensors"))
+        .args(["--episodes", "2", "--set", "delivery3d.route_frame=true"])
+        .output()
+        .unwrap();
+    assert_one_clear_line(&out, &["delivery3d.route_frame", "frame", "world", "route"]);
 }
 
 #[test]

@@ -225,7 +225,7 @@ pub const WORLD_SECTIONS: [&str; 8] = [
 
 /// The config recorded in the checkpoint at `path`, with `overrides` applied to its world. Each
 /// override must name a key of a [`WORLD_SECTIONS`] section, pass the config's own checks, and
-/// keep the observation (its values, by name), the action space and the action map (how an
+/// keep the observation (its values, by name, and their frame), the action space and the action map (how an
 /// action becomes rotor commands) the network was trained with; the first one that does not is
 /// refused, by its key.
 pub fn with_world_overrides(
@@ -269,6 +269,12 @@ pub fn with_world_overrides(
                 first_difference(&trained.observation, &changed.observation)
             )));
         }
+        if changed.frame != trained.frame {
+            return Err(refuse(format!(
+                "a value that keeps the frame the network observes in ({}); this one makes it {}",
+                trained.frame, changed.frame
+            )));
+        }
         if changed.actions != trained.actions {
             return Err(refuse(
                 "a value that keeps the actions the network was trained on".into(),
@@ -287,10 +293,11 @@ pub fn with_world_overrides(
     Ok(current)
 }
 
-/// What a network depends on in its world: the observation's values (by name), the action
-/// space and the action map (how an action becomes actuator commands).
+/// What a network depends on in its world: the observation's values (by name) and their
+/// frame, the action space and the action map (how an action becomes actuator commands).
 struct NetworkContract {
     observation: Vec<String>,
+    frame: &'static str,
     actions: crate::spaces::ActionSpace,
     action_map: Option<serde_json::Value>,
 }
@@ -301,6 +308,7 @@ impl NetworkContract {
         let world = (crate::worlds::kind(config.env.name).make)(config);
         NetworkContract {
             observation: world.observation_names(),
+            frame: world.observation_frame(),
             actions: world.action_space(),
             action_map: world.action_map(),
         }

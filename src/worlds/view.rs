@@ -43,6 +43,12 @@ pub trait ReplayView: World {
     fn scene(&self, config: &Config) -> Value;
     /// The name of each observation value, in order ([`World::obs_dim`] of them).
     fn observation_names(&self) -> Vec<String>;
+    /// The frame the observation's vectors are expressed in: `world`, or `route` for a
+    /// delivery observed along its route (`delivery3d.route_frame`). The names stay the same
+    /// either way, so a network is bound to its frame as to its names.
+    fn observation_frame(&self) -> &'static str {
+        "world"
+    }
     /// How an action becomes actuator commands, as the checkpoint metadata `action_map`
     /// records it (`kind` plus the constants another simulator needs), for worlds that
     /// describe it.

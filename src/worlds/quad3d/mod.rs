@@ -1482,6 +1482,13 @@ impl ReplayView for Quad3d {
         Some(self.sim.vehicle().action_map_json())
     }
 
+    fn observation_frame(&self) -> &'static str {
+        match &self.task.delivery {
+            Some(d) if d.route_frame => "route",
+            _ => "world",
+        }
+    }
+
     fn observation_names(&self) -> Vec<String> {
         let mut names = base_observation_names(self.cfg.action_history);
         if let Some(t) = &self.task.tracking {
