@@ -325,3 +325,44 @@ fn the_route_frame_turns_the_observation_and_the_rays_with_the_episodes_bearing(
     // The obstacles stand along the route, so that ray sees some of them.
     assert!(hits > 0);
 }
+
+#[test]
+fn the_overspeed_penalty_starts_at_the_speed_limit_and_the_altitude_term_at_its_scale() {
+    let term = |s: &Step, name: &str| {
+        let k = flightschool::worlds::quad3d::REWARD_TERMS
+            .iter()
+            .position(|t| *t == name)
+            .unwrap();
+        s.info.terms[k]
+    };
+    let c = config(&[
+        "quad3d.reward.overspeed=2.0",
+        "quad3d.reward.speed_limit=0.5",
+        "quad3d.reward.altitude=1.0",
+        "quad3d.reward.altitude_scale=0.25",
+    ]);
+    let mut w = delivery3d(&c);
+    let mut obs = vec![0.0; World::obs_dim(&w)];
+    w.reset(1, &mut obs);
+    let mut slow_seen = false;
+    let mut fast_seen = false;
+    for _ in 0..30 {
+        let s = w.step(&[1.0; 4], &mut obs);
+        let state = w.sim().state();
+        let speed = state.velocity.length();
+        let expected = -2.0 * (speed - 0.5).max(0.0).powi(2);
+        assert!((term(&s, "overspeed") - expected).abs() < 1e-4, "{speed}");
+        slow_seen |= speed < 0.5;
+        fast_seen |= speed > 1.0;
+        // The first goal is 1 m above the start pad.
+        let dz = (1.0 - state.position.z) / 0.25;
+        assert!((term(&s, "altitude") - (-dz * dz).exp()).abs() < 1e-4);
+    }
+    assert!(slow_seen && fast_seen);
+    // Off by default.
+    let mut w = delivery3d(&config(&[]));
+    w.reset(1, &mut obs);
+    for _ in 0..30 {
+        assert_eq!(term(&w.step(&[1.0; 4], &mut obs), "overspeed"), 0.0);
+    }
+}

@@ -245,7 +245,7 @@ fn range_readings_match_the_distance_to_a_known_box() {
     w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
     let range = w.sim().vehicle().config().ray_range;
     let rays = &obs[BASE_OBS_DIM..];
-    let dirs = ray_directions(8);
+    let dirs = ray_directions(8, &[]);
     assert_eq!(dirs[0], Vector::X);
     assert!(
         (rays[0] * range - 0.9).abs() < 1e-4,
@@ -264,6 +264,57 @@ fn range_readings_match_the_distance_to_a_known_box() {
     w.reset_to(Vector::new(0.5, 0.1, 1.1), &mut obs);
     assert!((obs[BASE_OBS_DIM] * range - 0.4).abs() < 1e-4);
     assert!((w.sim().nearest_obstacle() - 0.4).abs() < 1e-4);
+}
+
+#[test]
+fn tilted_rays_see_the_top_of_a_low_box_and_beams_see_a_pillar_beside_the_line() {
+    // A box whose top is 0.2 m below the drone, from 0.1 m ahead: the horizontal ray towards +x
+    // passes over it; the ray tilted 45° down towards +x meets its top 0.2 m ahead.
+    let low_box = Obstacle::Box {
+        centre: [1.1, 0.0, 0.4],
+        half_extents: [1.0, 0.5, 0.4],
+    };
+    let mut cfg = Quad3dConfig::default();
+    cfg.tilted_rays_deg = vec![-45.0];
+    let mut task = hover3d_task(&cfg);
+    task.obstacles = vec![low_box];
+    task.rays = true;
+    let mut w = Quad3d::new(cfg, task);
+    assert_eq!(w.obs_dim(), BASE_OBS_DIM + NUM_RAYS + 4);
+    let mut obs = vec![0.0; w.obs_dim()];
+    w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
+    let range = w.sim().vehicle().config().ray_range;
+    let rays = &obs[BASE_OBS_DIM..];
+    let dirs = ray_directions(8, &[-45.0]);
+    assert_eq!(dirs.len(), 14);
+    assert!((dirs[8] - Vector::new(0.5f32.sqrt(), 0.0, -(0.5f32.sqrt()))).length() < 1e-6);
+    assert_eq!((dirs[12], dirs[13]), (Vector::Z, -Vector::Z));
+    assert_eq!(rays[0], 1.0, "the horizontal ray passes over the box");
+    let down_ahead = rays[8] * range;
+    assert!(
+        (down_ahead - 0.2 * 2f32.sqrt()).abs() < 1e-3,
+        "{down_ahead}"
+    );
+    // The beam: a 0.1 m pillar 0.15 m beside the line towards +x, 1 m ahead, hides from a thin
+    // ray and not from a 0.1 m beam.
+    let pillar = Obstacle::Cylinder {
+        centre: [1.0, 0.15, 1.0],
+        radius: 0.1,
+        half_height: 1.0,
+    };
+    for (beam, sees) in [(0.0, false), (0.1, true)] {
+        let mut cfg = Quad3dConfig::default();
+        cfg.ray_radius = beam;
+        let mut task = hover3d_task(&cfg);
+        task.obstacles = vec![pillar.clone()];
+        task.rays = true;
+        let mut w = Quad3d::new(cfg, task);
+        let mut obs = vec![0.0; w.obs_dim()];
+        w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
+        assert_eq!(obs[BASE_OBS_DIM] < 1.0, sees, "beam {beam}");
+        // The down ray stays thin and reads the ground 1 m below.
+        assert!((obs[BASE_OBS_DIM + 9] * 2.0 - 1.0).abs() < 1e-3);
+    }
 }
 
 #[test]

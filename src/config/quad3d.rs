@@ -58,6 +58,15 @@ pub struct Quad3dConfig {
     /// and one down). The default 8 leave 45° between rays, 0.8 m apart at 1 m: a 0.2 m pillar
     /// can hide between them until it is 0.25 m away.
     pub horizontal_rays: usize,
+    /// Half-width of the horizontal range finders' beams, m: 0 casts thin rays; above 0 each
+    /// horizontal reading is how far a ball of this radius travels before it touches an obstacle
+    /// (the ground ignored), so no obstacle narrower than the gap between rays hides between
+    /// them. The up and down rays stay thin.
+    pub ray_radius: f32,
+    /// Elevations of tilted range finders of obstacle tasks, degrees (up positive): each adds
+    /// four rays, towards +x, +y, −x and −y tilted by it, which see the top of an obstacle
+    /// ahead or what lies above or below the flight; none by default.
+    pub tilted_rays_deg: Vec<f32>,
     /// Reward weights and shapes.
     pub reward: Quad3dReward,
     /// Radius around the final target that counts as there, m.
@@ -96,6 +105,8 @@ impl Default for Quad3dConfig {
             body_half: [0.045, 0.045, 0.015],
             ray_range: 2.0,
             horizontal_rays: 8,
+            ray_radius: 0.0,
+            tilted_rays_deg: Vec::new(),
             reward: Quad3dReward::default(),
             success_radius: 0.1,
             success_hold_s: 1.0,
@@ -134,7 +145,7 @@ impl ActionMapKind {
 
 /// `[quad3d.reward]`: r = Σ weight·term over the paper's terms (“Autonomous Drone Takeoff and Navigation Using Reinforcement Learning”) plus an optional precision
 /// term. With e the error to the current target, z* its height, v the velocity:
-/// `position` = exp(−‖e‖²), `altitude` = exp(−(z* − z)²), `smoothness` = exp(−‖v‖²),
+/// `position` = exp(−‖e‖²), `altitude` = exp(−(z* − z)²/altitude_scale²) (scale 1 m by default), `smoothness` = exp(−‖v‖²),
 /// `clearance` = 1 when the nearest obstacle is ≥ `clearance_distance` away (1 without obstacles),
 /// `control` = 1 when |roll| and |pitch| are both ≤ `control_tilt_deg`, and
 /// `precision` = exp(−‖e‖²/precision_scale²) (not in the paper; weight 0 gives the paper's reward),
@@ -147,14 +158,19 @@ impl ActionMapKind {
 /// "Learning to Fly in Seconds". `progress` (off by default) pays the closing speed towards the
 /// current goal, (‖e_{t−1}‖ − ‖e_t‖)·control_hz in m/s up to `progress_speed`: potential-based
 /// shaping with potential −‖e‖ (Ng, Harada and Russell, "Policy Invariance under Reward Transformations"), which
-/// still pulls where exp(−‖e‖²) has gone flat, on legs of several metres.
+/// still pulls where exp(−‖e‖²) has gone flat, on legs of several metres. `overspeed` (off by
+/// default) = −max(0, ‖v‖ − `speed_limit`)²: a delivery flown no faster than its range finders
+/// can warn of an obstacle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Quad3dReward {
     /// Weight of exp(−‖e‖²).
     pub position: f32,
-    /// Weight of exp(−(z* − z)²).
+    /// Weight of exp(−(z* − z)²/altitude_scale²).
     pub altitude: f32,
+    /// Height scale of the altitude term, m (1 gives the paper's exp(−(z* − z)²); a smaller one
+    /// holds the flight closer to the goal's height, the plane the horizontal range finders see).
+    pub altitude_scale: f32,
     /// Weight of exp(−‖v‖²).
     pub smoothness: f32,
     /// Weight of the clearance indicator.
@@ -177,6 +193,10 @@ pub struct Quad3dReward {
     /// The progress term pays closing speeds up to this one, m/s: faster flight earns nothing
     /// more (it tilts the airframe towards its limit).
     pub progress_speed: f32,
+    /// Weight of the overspeed penalty −max(0, ‖v‖ − `speed_limit`)², v in m/s.
+    pub overspeed: f32,
+    /// The speed above which `overspeed` penalises, m/s.
+    pub speed_limit: f32,
     /// Distance to the nearest obstacle below which `clearance` pays 0, m.
     pub clearance_distance: f32,
     /// Roll and pitch limit of the `control` term, degrees.
@@ -188,6 +208,7 @@ impl Default for Quad3dReward {
         Quad3dReward {
             position: 1.0,
             altitude: 0.5,
+            altitude_scale: 1.0,
             smoothness: 0.2,
             clearance: 0.2,
             control: 0.1,
@@ -198,6 +219,8 @@ impl Default for Quad3dReward {
             angular_velocity: 0.0,
             progress: 0.0,
             progress_speed: 0.5,
+            overspeed: 0.0,
+            speed_limit: 1.0,
             clearance_distance: 0.2,
             control_tilt_deg: 30.0,
         }
@@ -463,9 +486,29 @@ impl Quad3dConfig {
         }
         c.positive("quad3d.ray_range", self.ray_range as f64);
         c.check(
+            (0.0..=0.5).contains(&self.ray_radius),
+            "quad3d.ray_radius",
+            || format!("expected 0 to 0.5 m, got {}", self.ray_radius),
+        );
+        c.check(
             (4..=64).contains(&self.horizontal_rays),
             "quad3d.horizontal_rays",
             || format!("expected 4 to 64 rays, got {}", self.horizontal_rays),
+        );
+        c.check(
+            self.tilted_rays_deg.len() <= 4
+                && self
+                    .tilted_rays_deg
+                    .iter()
+                    .all(|e| e.abs() > 0.0 && e.abs() < 90.0),
+            "quad3d.tilted_rays_deg",
+            || {
+                format!(
+                    "expected at most 4 elevations, each between -90 and 90 degrees and not 0, \
+                     got {:?}",
+                    self.tilted_rays_deg
+                )
+            },
         );
         let r = &self.reward;
         for (k, v) in [
@@ -479,11 +522,14 @@ impl Quad3dConfig {
             ("action_rate", r.action_rate),
             ("angular_velocity", r.angular_velocity),
             ("progress", r.progress),
+            ("overspeed", r.overspeed),
         ] {
             c.non_negative(&format!("quad3d.reward.{k}"), v as f64);
         }
         c.positive("quad3d.reward.precision_scale", r.precision_scale as f64);
         c.positive("quad3d.reward.progress_speed", r.progress_speed as f64);
+        c.positive("quad3d.reward.speed_limit", r.speed_limit as f64);
+        c.positive("quad3d.reward.altitude_scale", r.altitude_scale as f64);
         c.non_negative(
             "quad3d.reward.clearance_distance",
             r.clearance_distance as f64,

@@ -23,7 +23,7 @@ pub use view::{ReplayView, TrajectoryPlot, ViewSample};
 use crate::config::Config;
 
 /// The most named reward terms any world reports.
-pub const MAX_REWARD_TERMS: usize = 11;
+pub const MAX_REWARD_TERMS: usize = 12;
 
 /// How an episode ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

@@ -97,19 +97,27 @@ pub const REWARD_TERMS: &[&str] = &[
     "angular_velocity",
     "landing",
     "progress",
+    "overspeed",
 ];
 
 /// Unit directions of the range-finder rays, world frame: `horizontal` rays evenly spread
-/// starting at +x (the default 8: every 45°), then straight up and straight down.
-pub fn ray_directions(horizontal: usize) -> Vec<Vector> {
+/// starting at +x (the default 8: every 45°), then for each elevation of `tilted_deg` four rays
+/// tilted by it (degrees, up positive) towards +x, +y, −x and −y, then straight up and straight
+/// down.
+pub fn ray_directions(horizontal: usize, tilted_deg: &[f32]) -> Vec<Vector> {
     let step = std::f32::consts::TAU / horizontal as f32;
-    (0..horizontal)
-        .map(|i| {
-            let a = i as f32 * step;
-            Vector::new(a.cos(), a.sin(), 0.0)
+    let flat = (0..horizontal).map(move |i| {
+        let a = i as f32 * step;
+        Vector::new(a.cos(), a.sin(), 0.0)
+    });
+    let tilted = tilted_deg.iter().flat_map(|e| {
+        let (sin_e, cos_e) = e.to_radians().sin_cos();
+        (0..4).map(move |k| {
+            let a = k as f32 * std::f32::consts::FRAC_PI_2;
+            Vector::new(cos_e * a.cos(), cos_e * a.sin(), sin_e)
         })
-        .chain([Vector::Z, -Vector::Z])
-        .collect()
+    });
+    flat.chain(tilted).chain([Vector::Z, -Vector::Z]).collect()
 }
 
 /// One drone of a [`QuadSim`]: its vehicle model, its wind, and its state at the physics step
@@ -404,6 +412,12 @@ impl QuadSim {
         self.fleet.cast_ray(origin, dir, max)
     }
 
+    /// Distance a ball of `radius` travels from `origin` along unit `dir` before it touches an
+    /// obstacle (the ground is ignored), up to `max`.
+    pub fn cast_ball(&self, origin: Vector, dir: Vector, max: f32, radius: f32) -> f32 {
+        self.fleet.cast_ball(origin, dir, max, radius)
+    }
+
     /// Distance from drone 0's centre to the nearest obstacle surface (0 inside one, +∞ when
     /// there are none).
     pub fn nearest_obstacle(&self) -> f32 {
@@ -576,7 +590,7 @@ impl Quad3d {
             })
             .collect();
         let rays = if task.rays {
-            ray_directions(cfg.horizontal_rays)
+            ray_directions(cfg.horizontal_rays, &cfg.tilted_rays_deg)
         } else {
             Vec::new()
         };
@@ -954,7 +968,12 @@ impl Quad3d {
             let to_world = frame.map(|f| f.inverse());
             for (o, d) in obs[rays_at..rays_at + n].iter_mut().zip(&self.rays) {
                 let dir = to_world.map_or(*d, |f| f * *d);
-                *o = self.sim.cast_ray(s.position, dir, range) / range;
+                let beam = self.cfg.ray_radius;
+                *o = if beam > 0.0 && d.z == 0.0 {
+                    self.sim.cast_ball(s.position, dir, range, beam)
+                } else {
+                    self.sim.cast_ray(s.position, dir, range)
+                } / range;
             }
         }
         if self.task.goals.len() > 1 {
@@ -1068,7 +1087,8 @@ impl Quad3d {
         let lim = r.control_tilt_deg.to_radians();
         let nearest = self.sim.distance_to_obstacles(s.position);
         terms[0] = r.position * (-e2).exp();
-        terms[1] = r.altitude * (-(e.z * e.z)).exp();
+        let dz = e.z / r.altitude_scale;
+        terms[1] = r.altitude * (-(dz * dz)).exp();
         terms[2] = r.smoothness * (-v_err.length_squared()).exp();
         terms[3] = r.clearance * (nearest >= r.clearance_distance) as u8 as f32;
         terms[4] = r.control * (roll.abs() <= lim && pitch.abs() <= lim) as u8 as f32;
@@ -1080,6 +1100,8 @@ impl Quad3d {
         let before = (self.goal_of(i) - self.episodes[i].previous_position).length();
         let closing = (before - e2.sqrt()) * self.cfg.control_hz as f32;
         terms[10] = r.progress * closing.min(r.progress_speed);
+        let excess = (s.velocity.length() - r.speed_limit).max(0.0);
+        terms[11] = -r.overspeed * excess * excess;
     }
 
     /// A delivery's `landing` term for drone `i` in state `s`: once its goal is the touchdown,

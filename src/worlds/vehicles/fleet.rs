@@ -12,6 +12,7 @@
 //! through this one code path, whether it trains in a batch or flies alone in an evaluation.
 
 use crate::config::Obstacle;
+use rapier3d::parry::query::ShapeCastOptions;
 use rapier3d::prelude::*;
 
 /// The collision group of the vehicles (they collide with [`SCENERY`] only).
@@ -210,6 +211,31 @@ impl Fleet {
             .map_or(max, |(_, toi)| toi.min(max))
     }
 
+    /// Distance a ball of `radius` travels from `origin` along unit `dir` before it touches an
+    /// obstacle, up to `max` (0 when it touches one where it starts; `max` when nothing is in the
+    /// way). The ground and the vehicles are never hit: a range finder with a beam `2·radius`
+    /// wide, which no thin obstacle slips past.
+    pub fn cast_ball(&self, origin: Vector, dir: Vector, max: f32, radius: f32) -> f32 {
+        let filter = QueryFilter::default()
+            .groups(vehicle_groups())
+            .exclude_collider(self.ground);
+        let options = ShapeCastOptions {
+            max_time_of_impact: max,
+            target_distance: 0.0,
+            stop_at_penetration: true,
+            compute_impact_geometry_on_penetration: false,
+        };
+        self.physics
+            .cast_shape(
+                &Pose::from_translation(origin),
+                dir,
+                &Ball::new(radius),
+                options,
+                filter,
+            )
+            .map_or(max, |(_, hit)| hit.time_of_impact.min(max))
+    }
+
     /// Distance from `point` to the nearest obstacle surface (0 inside one, +∞ without
     /// obstacles).
     pub fn distance_to_obstacles(&self, point: Vector) -> f32 {
@@ -220,5 +246,35 @@ impl Fleet {
                 c.shape().distance_to_point(c.position(), point, true)
             })
             .fold(f32::INFINITY, f32::min)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_wide_beam_sees_a_thin_pillar_beside_the_ray_and_ignores_the_ground() {
+        // A 0.1 m pillar 1 m ahead, its axis 0.15 m beside the line of sight.
+        let pillar = Obstacle::Cylinder {
+            centre: [1.0, 0.15, 1.0],
+            radius: 0.1,
+            half_height: 1.0,
+        };
+        let fleet = Fleet::new(9.81, 100, &[pillar], Vec::new());
+        let (at, ahead) = (Vector::new(0.0, 0.0, 1.0), Vector::X);
+        assert_eq!(fleet.cast_ray(at, ahead, 2.0), 2.0);
+        let seen = fleet.cast_ball(at, ahead, 2.0, 0.1);
+        // The ball touches the pillar where their centres are 0.2 m apart: x = 1 − √(0.2² − 0.15²).
+        let expected = 1.0 - (0.2f32.powi(2) - 0.15f32.powi(2)).sqrt();
+        assert!((seen - expected).abs() < 1e-3, "{seen} vs {expected}");
+        // Just above the ground the ball ignores it, and it starts inside nothing.
+        let low = Vector::new(0.0, -3.0, 0.05);
+        assert_eq!(fleet.cast_ball(low, ahead, 2.0, 0.1), 2.0);
+        // Inside the beam's reach of the pillar where it starts: 0.
+        assert_eq!(
+            fleet.cast_ball(Vector::new(1.0, 0.0, 1.0), ahead, 2.0, 0.1),
+            0.0
+        );
     }
 }
