@@ -802,6 +802,22 @@ fn eval_set_changes_the_world_and_refuses_what_the_network_depends_on() {
         .output()
         .unwrap();
     assert_one_clear_line(&out, &["delivery3d.route_frame", "frame", "world", "route"]);
+    // So is what its values measure: a capped goal error, range-finder beams.
+    for (set, words) in [
+        (
+            "delivery3d.goal_lookahead=1",
+            &["delivery3d.goal_lookahead", "capped"][..],
+        ),
+        ("quad3d.ray_radius=0.1", &["quad3d.ray_radius", "beams"][..]),
+    ] {
+        let out = bin()
+            .arg("eval")
+            .arg(zoo.join("delivery3d-open-ppo.safetensors"))
+            .args(["--episodes", "2", "--set", set])
+            .output()
+            .unwrap();
+        assert_one_clear_line(&out, words);
+    }
 }
 
 #[test]

@@ -366,3 +366,31 @@ fn the_overspeed_penalty_starts_at_the_speed_limit_and_the_altitude_term_at_its_
         assert_eq!(term(&w.step(&[1.0; 4], &mut obs), "overspeed"), 0.0);
     }
 }
+
+#[test]
+fn the_goal_lookahead_caps_the_observed_goal_error_and_not_the_reward() {
+    let far = config(&[]);
+    let near = config(&["delivery3d.goal_lookahead=0.5"]);
+    let (mut w, mut l) = (delivery3d(&far), delivery3d(&near));
+    let names = w.observation_names();
+    let at = |name: &str| names.iter().position(|n| n == name).unwrap();
+    let (mut ow, mut ol) = (vec![0.0; World::obs_dim(&w)], vec![0.0; World::obs_dim(&l)]);
+    w.reset(2, &mut ow);
+    l.reset(2, &mut ol);
+    let error = |o: &[f32]| {
+        Vector::new(
+            o[at("goal_error_x")],
+            o[at("goal_error_y")],
+            o[at("goal_error_z")],
+        )
+    };
+    // Resting on the start pad, the first goal is about 1 m up: capped at 0.5 m, same direction.
+    let (e, c) = (error(&ow), error(&ol));
+    assert!(e.length() > 0.9, "{e:?}");
+    assert!((c.length() - 0.5).abs() < 1e-5, "{c:?}");
+    assert!((c.normalize() - e.normalize()).length() < 1e-5);
+    // The same step earns the same reward: the reward measures the true goal.
+    let (sw, sl) = (w.step(&[0.3; 4], &mut ow), l.step(&[0.3; 4], &mut ol));
+    assert_eq!(sw.reward, sl.reward);
+    assert_ne!(w.observation_frame(), l.observation_frame());
+}

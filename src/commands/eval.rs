@@ -271,7 +271,7 @@ pub fn with_world_overrides(
         }
         if changed.frame != trained.frame {
             return Err(refuse(format!(
-                "a value that keeps the frame the network observes in ({}); this one makes it {}",
+                "a value that keeps the frame and sensors the network observes with ({}); this one makes them {}",
                 trained.frame, changed.frame
             )));
         }
@@ -297,7 +297,7 @@ pub fn with_world_overrides(
 /// frame, the action space and the action map (how an action becomes actuator commands).
 struct NetworkContract {
     observation: Vec<String>,
-    frame: &'static str,
+    frame: String,
     actions: crate::spaces::ActionSpace,
     action_map: Option<serde_json::Value>,
 }

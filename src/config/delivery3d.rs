@@ -82,6 +82,11 @@ pub struct Delivery3dConfig {
     /// delivery looks alike to the policy, and the horizontal rays turn with it (the first
     /// points along the route). Off, the observation's axes are the world's.
     pub route_frame: bool,
+    /// Caps the goal error the policy observes at this length, m (its direction kept; 0 = off):
+    /// a goal metres away looks like one this far ahead, a carrot along the way, so the policy
+    /// is not asked for the tilt a faraway goal would draw. The reward still measures the true
+    /// goal.
+    pub goal_lookahead: f32,
     /// Episode length, s (truncation).
     pub duration_s: f32,
     /// The bounds reach the farthest pad distance plus this margin around the origin (up to 3 m
@@ -116,6 +121,7 @@ impl Default for Delivery3dConfig {
             air_start_weights: [1.0, 1.0, 1.0],
             landing_start_height: [0.2, 1.2],
             route_frame: false,
+            goal_lookahead: 0.0,
             duration_s: 25.0,
             bounds_margin: 1.0,
         }
@@ -175,6 +181,7 @@ impl Delivery3dConfig {
             || format!("expected [min, max] with 0 <= min <= max, got [{h0}, {h1}]"),
         );
         c.positive("delivery3d.duration_s", self.duration_s as f64);
+        c.non_negative("delivery3d.goal_lookahead", self.goal_lookahead as f64);
         c.positive("delivery3d.bounds_margin", self.bounds_margin as f64);
         for (i, o) in self.obstacles.iter().enumerate() {
             c.check(

@@ -43,11 +43,14 @@ pub trait ReplayView: World {
     fn scene(&self, config: &Config) -> Value;
     /// The name of each observation value, in order ([`World::obs_dim`] of them).
     fn observation_names(&self) -> Vec<String>;
-    /// The frame the observation's vectors are expressed in: `world`, or `route` for a
-    /// delivery observed along its route (`delivery3d.route_frame`). The names stay the same
-    /// either way, so a network is bound to its frame as to its names.
-    fn observation_frame(&self) -> &'static str {
-        "world"
+    /// How the observation's values are measured, beyond their names: the frame its vectors
+    /// are expressed in (`world`, or `route` for a delivery observed along its route,
+    /// `delivery3d.route_frame`), then anything else that changes what a value means (a goal
+    /// error capped at `delivery3d.goal_lookahead`, range finders with beams of
+    /// `quad3d.ray_radius`). The names stay the same either way, so a network is bound to this
+    /// as to its names.
+    fn observation_frame(&self) -> String {
+        "world".into()
     }
     /// How an action becomes actuator commands, as the checkpoint metadata `action_map`
     /// records it (`kind` plus the constants another simulator needs), for worlds that

@@ -951,6 +951,10 @@ impl Quad3d {
             Some(f) => (f * err, f * s.velocity, f * s.rotation),
             None => (err, s.velocity, s.rotation),
         };
+        let err = match self.task.delivery.as_ref().map(|d| d.goal_lookahead) {
+            Some(look) if look > 0.0 => err.clamp_length_max(look),
+            _ => err,
+        };
         let head = [err, velocity, s.angvel_body()];
         let mut rays_at = write_goal_relative(obs, head, rotation, &e.history, &mut e.domain.noise);
         if let (Some(r), Some(spec)) = (&e.reference, &self.task.tracking) {
@@ -1504,11 +1508,23 @@ impl ReplayView for Quad3d {
         Some(self.sim.vehicle().action_map_json())
     }
 
-    fn observation_frame(&self) -> &'static str {
-        match &self.task.delivery {
+    fn observation_frame(&self) -> String {
+        let mut frame = String::from(match &self.task.delivery {
             Some(d) if d.route_frame => "route",
             _ => "world",
+        });
+        if let Some(d) = self
+            .task
+            .delivery
+            .as_ref()
+            .filter(|d| d.goal_lookahead > 0.0)
+        {
+            frame += &format!(", goal error capped at {} m", d.goal_lookahead);
         }
+        if self.task.rays && self.cfg.ray_radius > 0.0 {
+            frame += &format!(", range-finder beams of {} m", self.cfg.ray_radius);
+        }
+        frame
     }
 
     fn observation_names(&self) -> Vec<String> {
