@@ -391,10 +391,8 @@ fn wrong_types_bad_toml_and_bad_overrides_are_refused() {
 #[test]
 fn every_config_file_loads() {
     let mut n = 0;
-    let dirs = ["/configs", "/configs/experimental"];
-    let entries = dirs
-        .iter()
-        .flat_map(|d| std::fs::read_dir(format!("{}{d}", env!("CARGO_MANIFEST_DIR"))).unwrap());
+    let dir = format!("{}/configs", env!("CARGO_MANIFEST_DIR"));
+    let entries = std::fs::read_dir(dir).unwrap();
     for entry in entries {
         let path = entry.unwrap().path();
         let name = path.file_name().unwrap().to_string_lossy().to_string();

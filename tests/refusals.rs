@@ -387,8 +387,7 @@ fn a_config_that_does_not_fit_in_memory_is_refused() {
 fn every_shipped_config_and_sweep_passes_the_limits() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
     let mut n = 0;
-    let dirs = [dir.clone(), dir.join("experimental")];
-    for entry in dirs.iter().flat_map(|d| std::fs::read_dir(d).unwrap()) {
+    for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
         let name = path.file_name().unwrap().to_string_lossy().to_string();
         if !name.ends_with(".toml") {

@@ -238,8 +238,7 @@ fn every_shipped_sweep_file_expands() {
     use flightschool::config::RotorResponse;
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
     let mut n = 0;
-    let dirs = [dir.clone(), dir.join("experimental")];
-    for entry in dirs.iter().flat_map(|d| std::fs::read_dir(d).unwrap()) {
+    for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
         let name = path.file_name().unwrap().to_string_lossy().to_string();
         if !(name.starts_with("sweep") && name.ends_with(".toml")) {

@@ -263,7 +263,7 @@ mod tests {
     fn shipped_configs_are_small() {
         for entry in std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/configs")).unwrap() {
             let name = entry.unwrap().file_name().into_string().unwrap();
-            // Sweeps expand to configs checked elsewhere; `experimental/` is a folder.
+            // Sweeps expand to configs checked elsewhere.
             if name.starts_with("sweep") || !name.ends_with(".toml") {
                 continue;
             }
