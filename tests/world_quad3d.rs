@@ -274,8 +274,10 @@ fn tilted_rays_see_the_top_of_a_low_box_and_beams_see_a_pillar_beside_the_line()
         centre: [1.1, 0.0, 0.4],
         half_extents: [1.0, 0.5, 0.4],
     };
-    let mut cfg = Quad3dConfig::default();
-    cfg.tilted_rays_deg = vec![-45.0];
+    let cfg = Quad3dConfig {
+        tilted_rays_deg: vec![-45.0],
+        ..Default::default()
+    };
     let mut task = hover3d_task(&cfg);
     task.obstacles = vec![low_box];
     task.rays = true;
@@ -303,8 +305,10 @@ fn tilted_rays_see_the_top_of_a_low_box_and_beams_see_a_pillar_beside_the_line()
         half_height: 1.0,
     };
     for (beam, sees) in [(0.0, false), (0.1, true)] {
-        let mut cfg = Quad3dConfig::default();
-        cfg.ray_radius = beam;
+        let cfg = Quad3dConfig {
+            ray_radius: beam,
+            ..Default::default()
+        };
         let mut task = hover3d_task(&cfg);
         task.obstacles = vec![pillar.clone()];
         task.rays = true;
