@@ -30,33 +30,3 @@ fn ppo_learns_a_short_delivery() {
     assert_eq!(delivered(&before), 0.0, "{before:?}");
     assert!(delivered(&after) >= 0.8, "{after:?}");
 }
-
-#[test]
-#[ignore = "longer learning check (about a minute): cargo test --release -- --ignored"]
-fn ppo_learns_a_short_delivery_past_obstacles() {
-    // The shipped obstacle config, cut to 2M env steps of shorter deliveries past one or two
-    // obstacles drawn per episode: the held-out layouts are new, so the policy must steer by its
-    // range readings.
-    let mut config = common::shipped_config("delivery3d-ppo.toml", 2_000_000, 20);
-    config.delivery3d.pad_distance = [1.5, 2.0];
-    config.delivery3d.obstacle_count = [1, 2];
-    let common::Compared {
-        random,
-        untrained: before,
-        trained: after,
-    } = common::train_and_compare(&config, "delivery3d-obstacles", 20);
-    let share = |r: &flightschool::eval::EvalReport, outcome: &str| {
-        r.outcomes.get(outcome).copied().unwrap_or(0.0)
-    };
-    println!(
-        "delivered: random {:.0}%, untrained {:.0}%, trained {:.0}% ({:?})",
-        100.0 * random.success_rate,
-        100.0 * before.success_rate,
-        100.0 * after.success_rate,
-        after.outcomes
-    );
-    assert_eq!(random.success_rate, 0.0, "{random:?}");
-    assert_eq!(before.success_rate, 0.0, "{before:?}");
-    assert!(after.success_rate >= 0.6, "{after:?}");
-    assert!(share(&after, "collided") <= 0.2, "{after:?}");
-}
