@@ -15,6 +15,15 @@ fn config(sets: &[&str]) -> Config {
     Config::from_toml_str("", "delivery.toml", &overrides).unwrap()
 }
 
+/// The weighted reward term `name` of step `s`.
+fn term(s: &Step, name: &str) -> f32 {
+    let k = flightschool::worlds::quad3d::REWARD_TERMS
+        .iter()
+        .position(|t| *t == name)
+        .unwrap();
+    s.info.terms[k]
+}
+
 /// Flies `w` with the constant action `a` until the episode ends (at most `steps` steps).
 fn fly(w: &mut Quad3d, a: [f32; 4], steps: usize) -> Option<Step> {
     let mut obs = vec![0.0; World::obs_dim(w)];
@@ -199,13 +208,6 @@ fn landing_starts_begin_above_the_pad_with_the_touchdown_as_goal() {
 
 #[test]
 fn the_landing_term_pays_a_slow_centred_descent_and_resting_on_the_pad() {
-    let term = |s: &Step, name: &str| {
-        let k = flightschool::worlds::quad3d::REWARD_TERMS
-            .iter()
-            .position(|t| *t == name)
-            .unwrap();
-        s.info.terms[k]
-    };
     // Before the goal is the touchdown the term pays nothing.
     let mut w = above_the_pad(Vector::ZERO, 0.6);
     let mut obs = vec![0.0; World::obs_dim(&w)];
@@ -255,13 +257,7 @@ fn a_drone_resting_on_the_pad_with_thrust_near_its_weight_is_delivered() {
 
 #[test]
 fn the_progress_term_pays_the_closing_speed_up_to_its_cap() {
-    let progress = |s: &Step| {
-        let k = flightschool::worlds::quad3d::REWARD_TERMS
-            .iter()
-            .position(|t| *t == "progress")
-            .unwrap();
-        s.info.terms[k]
-    };
+    let progress = |s: &Step| term(s, "progress");
     // Off by default.
     let mut w = delivery3d(&config(&[]));
     let mut obs = vec![0.0; World::obs_dim(&w)];
@@ -328,13 +324,6 @@ fn the_route_frame_turns_the_observation_and_the_rays_with_the_episodes_bearing(
 
 #[test]
 fn the_overspeed_penalty_starts_at_the_speed_limit_and_the_altitude_term_at_its_scale() {
-    let term = |s: &Step, name: &str| {
-        let k = flightschool::worlds::quad3d::REWARD_TERMS
-            .iter()
-            .position(|t| *t == name)
-            .unwrap();
-        s.info.terms[k]
-    };
     let c = config(&[
         "quad3d.reward.overspeed=2.0",
         "quad3d.reward.speed_limit=0.5",
