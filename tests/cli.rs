@@ -764,6 +764,15 @@ fn eval_set_changes_the_world_and_refuses_what_the_network_depends_on() {
     let heavy = success("hover3d-ppo.safetensors", &["randomize.mass=[1.2, 1.2]"]);
     assert!(heavy < 0.5, "randomize.mass made no difference: {heavy}");
 
+    let refused = |policy: &str, set: &str, words: &[&str]| {
+        let out = bin()
+            .arg("eval")
+            .arg(zoo.join(policy))
+            .args(["--episodes", "2", "--set", set])
+            .output()
+            .unwrap();
+        assert_one_clear_line(&out, words);
+    };
     for (set, words) in [
         (
             "quad3d.action_history=4",
@@ -784,37 +793,22 @@ fn eval_set_changes_the_world_and_refuses_what_the_network_depends_on() {
             &["quad3d.hover.nope", "unknown field"][..],
         ),
     ] {
-        let out = bin()
-            .arg("eval")
-            .arg(zoo.join("hover3d-ppo.safetensors"))
-            .args(["--episodes", "2", "--set", set])
-            .output()
-            .unwrap();
-        assert_one_clear_line(&out, words);
+        refused("hover3d-ppo.safetensors", set, words);
     }
-    // The observation's frame is part of what the network was trained on.
-    let out = bin()
-        .arg("eval")
-        .arg(zoo.join("delivery3d-open-ppo.safetensors"))
-        .args(["--episodes", "2", "--set", "delivery3d.route_frame=true"])
-        .output()
-        .unwrap();
-    assert_one_clear_line(&out, &["delivery3d.route_frame", "frame", "world", "route"]);
-    // So is what its values measure: a capped goal error, range-finder beams.
+    // The observation's frame is part of what the network was trained on, and so is what its
+    // values measure: a capped goal error, range-finder beams.
     for (set, words) in [
+        (
+            "delivery3d.route_frame=true",
+            &["delivery3d.route_frame", "frame", "world", "route"][..],
+        ),
         (
             "delivery3d.goal_lookahead=1",
             &["delivery3d.goal_lookahead", "capped"][..],
         ),
         ("quad3d.ray_radius=0.1", &["quad3d.ray_radius", "beams"][..]),
     ] {
-        let out = bin()
-            .arg("eval")
-            .arg(zoo.join("delivery3d-open-ppo.safetensors"))
-            .args(["--episodes", "2", "--set", set])
-            .output()
-            .unwrap();
-        assert_one_clear_line(&out, words);
+        refused("delivery3d-open-ppo.safetensors", set, words);
     }
 }
 

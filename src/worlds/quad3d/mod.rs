@@ -970,9 +970,9 @@ impl Quad3d {
             let range = self.cfg.ray_range;
             let n = self.rays.len();
             let to_world = frame.map(|f| f.inverse());
+            let beam = self.cfg.ray_radius;
             for (o, d) in obs[rays_at..rays_at + n].iter_mut().zip(&self.rays) {
                 let dir = to_world.map_or(*d, |f| f * *d);
-                let beam = self.cfg.ray_radius;
                 *o = if beam > 0.0 && d.z == 0.0 {
                     self.sim.cast_ball(s.position, dir, range, beam)
                 } else {
