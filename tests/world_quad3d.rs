@@ -9,7 +9,7 @@ use flightschool::worlds::quad3d::{
 };
 use flightschool::worlds::vehicles::fleet::Fleet;
 use flightschool::worlds::vehicles::quadrotor::{QuadState, Quadrotor};
-use flightschool::worlds::{Outcome, World};
+use flightschool::worlds::{Outcome, ReplayView, World};
 use rapier3d::prelude::{Rotation, Vector};
 
 const HOVER: [f32; 4] = [0.0; 4];
@@ -183,6 +183,40 @@ fn a_drone_at_rest_on_the_ground_stays_there_and_is_not_a_failure() {
     }
     assert!((w.sim().state().position.z - z0).abs() < 0.005);
     assert!(w.sim().touching_ground());
+}
+
+#[test]
+fn the_error_integral_sums_the_goal_error_and_forgets_it_with_its_time_constant() {
+    let tau = 0.5;
+    let cfg = Quad3dConfig {
+        error_integral_s: tau,
+        ..Quad3dConfig::default()
+    };
+    let mut w = hover3d(&cfg);
+    let names = w.observation_names();
+    assert_eq!(names.len(), w.obs_dim());
+    assert_eq!(w.obs_dim(), hover3d(&Quad3dConfig::default()).obs_dim() + 3);
+    let at = |n: &str| names.iter().position(|x| x == n).unwrap();
+    let (ez, iz) = (at("goal_error_z"), at("goal_error_integral_z"));
+    let mut obs = vec![0.0; w.obs_dim()];
+    w.reset(7, &mut obs);
+    // Each reading adds e·dt to what is left of the last, q = exp(−dt/τ) of it; resting on the
+    // ground the error stays about the same, so the integral approaches e·τ.
+    let dt = 1.0 / cfg.control_hz as f32;
+    let q = (-dt / tau).exp();
+    assert!(obs[ez] > 0.5, "{}", obs[ez]);
+    assert!((obs[iz] - obs[ez] * dt).abs() < 1e-6);
+    for k in 2..=60 {
+        let before = obs[iz];
+        w.step(&[-1.0; 4], &mut obs);
+        let expected = before * q + obs[ez] * dt;
+        assert!((obs[iz] - expected).abs() < 1e-6, "{k}: {}", obs[iz]);
+    }
+    assert!((obs[iz] - obs[ez] * tau).abs() < 0.05 * obs[ez] * tau);
+    // A new episode starts from nothing.
+    w.reset(8, &mut obs);
+    assert!((obs[iz] - obs[ez] * dt).abs() < 1e-6);
+    assert!(w.observation_frame().contains("integrated"));
 }
 
 fn obstacle_world(obstacles: Vec<Obstacle>) -> Quad3d {

@@ -41,6 +41,12 @@ pub struct Quad3dConfig {
     /// Past actions in the observation: the last `action_history` actions, newest first
     /// (1 = the previous action only).
     pub action_history: usize,
+    /// Adds the goal error's leaky integral to the observation (`goal_error_integral_x|y|z`,
+    /// m·s, in the observation's frame, of the error as the sensors read it): ∫e dt forgetting
+    /// with this time constant, s (0 = off). It is a PID's integral action: a steady offset — a
+    /// heavier airframe, weaker rotors, a steady wind — builds it up, so a policy can learn to
+    /// cancel what the present state alone does not tell apart.
+    pub error_integral_s: f32,
     /// First-order motor time constant, s (0 = rotors reach the commanded RPM at once).
     pub motor_tau: f32,
     /// How the rotors follow their commands (`rate_limited` clamps each control step's command
@@ -98,6 +104,7 @@ impl Default for Quad3dConfig {
             action_map: ActionMapKind::RpmAroundHover,
             motor_range: 0.1,
             action_history: 1,
+            error_integral_s: 0.0,
             motor_tau: 0.0,
             rotor_response: RotorResponse::Instant,
             rotor_rate_limit: 0.02,
@@ -478,6 +485,7 @@ impl Quad3dConfig {
             },
         );
         c.positive("quad3d.rotor_rate_limit", self.rotor_rate_limit as f64);
+        c.non_negative("quad3d.error_integral_s", self.error_integral_s as f64);
         for v in self.drag {
             c.non_negative("quad3d.drag", v as f64);
         }

@@ -490,6 +490,8 @@ struct Episode {
     history: Vec<f32>,
     /// ‖a_t − a_{t−1}‖² of the last control step (the action-rate term's input).
     action_change: f32,
+    /// The observed goal error's leaky integral (`quad3d.error_integral_s`), m·s.
+    error_integral: Vector,
     steps: u32,
     within: u32,
     /// A tracking task's reference for this episode.
@@ -575,6 +577,7 @@ impl Quad3d {
                 goal_index: 0,
                 history: vec![0.0; 4 * cfg.action_history],
                 action_change: 0.0,
+                error_integral: Vector::ZERO,
                 steps: 0,
                 within: 0,
                 reference: None,
@@ -731,6 +734,7 @@ impl Quad3d {
         e.goal_index = e.first_goal;
         e.history.fill(0.0);
         e.action_change = 0.0;
+        e.error_integral = Vector::ZERO;
         e.steps = 0;
         e.within = 0;
         e.tracked = TrackingSums::default();
@@ -921,12 +925,14 @@ impl Quad3d {
     /// Whether a drone at `p` has reached goal `k` of `goals` and moves on. A mission's
     /// waypoint is reached within `switch_radius`. A delivery's take-off waypoint is reached
     /// within `takeoff_radius`; its cruise point above the destination pad within
-    /// `switch_radius` of the pad's vertical axis, at any height.
+    /// `switch_radius` of the pad's vertical axis, at least `switch_floor` above the pad.
     fn reached(&self, goals: &[Vector], k: usize, p: Vector) -> bool {
         let e = goals[k] - p;
         match (&self.task.delivery, k) {
             (Some(d), 0) => e.length() <= d.takeoff_radius,
-            (Some(d), 1) => e.x.hypot(e.y) <= d.switch_radius,
+            (Some(d), 1) => {
+                e.x.hypot(e.y) <= d.switch_radius && d.cruise_height - e.z >= d.switch_floor
+            }
             _ => e.length() <= self.task.switch_radius,
         }
     }
@@ -957,6 +963,14 @@ impl Quad3d {
         };
         let head = [err, velocity, s.angvel_body()];
         let mut rays_at = write_goal_relative(obs, head, rotation, &e.history, &mut e.domain.noise);
+        let tau = self.cfg.error_integral_s;
+        if tau > 0.0 {
+            let dt = 1.0 / self.cfg.control_hz as f32;
+            let read = Vector::new(obs[0], obs[1], obs[2]);
+            e.error_integral = e.error_integral * (-dt / tau).exp() + read * dt;
+            obs[rays_at..rays_at + 3].copy_from_slice(&e.error_integral.to_array());
+            rays_at += 3;
+        }
         if let (Some(r), Some(spec)) = (&e.reference, &self.task.tracking) {
             obs[rays_at..rays_at + 3].copy_from_slice(&r.velocity(t).to_array());
             rays_at += 3;
@@ -1263,6 +1277,7 @@ impl World for Quad3d {
     fn obs_dim(&self) -> usize {
         HEAD_DIM
             + 4 * self.cfg.action_history
+            + 3 * (self.cfg.error_integral_s > 0.0) as usize
             + self
                 .task
                 .tracking
@@ -1524,11 +1539,20 @@ impl ReplayView for Quad3d {
         if self.task.rays && self.cfg.ray_radius > 0.0 {
             frame += &format!(", range-finder beams of {} m", self.cfg.ray_radius);
         }
+        if self.cfg.error_integral_s > 0.0 {
+            frame += &format!(
+                ", goal error integrated over {} s",
+                self.cfg.error_integral_s
+            );
+        }
         frame
     }
 
     fn observation_names(&self) -> Vec<String> {
         let mut names = base_observation_names(self.cfg.action_history);
+        if self.cfg.error_integral_s > 0.0 {
+            names.extend(["x", "y", "z"].map(|a| format!("goal_error_integral_{a}")));
+        }
         if let Some(t) = &self.task.tracking {
             names.extend(["x", "y", "z"].map(|a| format!("reference_velocity_{a}")));
             for k in 1..=t.future_points {
