@@ -169,8 +169,6 @@ fn bad_layouts_are_refused_by_key() {
     assert_eq!(e.key, "delivery3d.landing_start_height");
     let e = err(&["delivery3d.landing_speed=0"]);
     assert_eq!(e.key, "delivery3d.landing_speed");
-    let e = err(&["delivery3d.switch_floor=1.0"]);
-    assert_eq!(e.key, "delivery3d.switch_floor");
 }
 
 /// A world whose every episode starts in the landing phase, `h` above resting on the pad.
@@ -384,30 +382,4 @@ fn the_goal_lookahead_caps_the_observed_goal_error_and_not_the_reward() {
     let (sw, sl) = (w.step(&[0.3; 4], &mut ow), l.step(&[0.3; 4], &mut ol));
     assert_eq!(sw.reward, sl.reward);
     assert_ne!(w.observation_frame(), l.observation_frame());
-}
-
-#[test]
-fn the_switch_floor_holds_the_descent_until_the_drone_is_high_enough_over_the_pad() {
-    // A take-off waypoint reached from anywhere near, so a drone put over the destination pad
-    // is judged on the cruise point above it.
-    let goal_over_pad = |floor: f32, height: f32| {
-        let c = config(&[
-            "delivery3d.obstacle_count=[0, 0]",
-            "delivery3d.takeoff_radius=10",
-            &format!("delivery3d.switch_floor={floor}"),
-        ]);
-        let mut w = delivery3d(&c);
-        let mut obs = vec![0.0; World::obs_dim(&w)];
-        w.reset(11, &mut obs);
-        let pad = w.layout().unwrap().pad;
-        w.reset_to(pad + Vector::new(0.0, 0.0, height), &mut obs);
-        (w.goal() - pad).z
-    };
-    // Without a floor the descent starts at any height on the pad's axis: the goal is the
-    // touchdown, below the pad's surface.
-    assert!(goal_over_pad(0.0, 0.3) < 0.0);
-    // With a floor of 0.5 m, a drone 0.3 m up still has the cruise point 1 m up as its goal;
-    // 0.8 m up it descends.
-    assert!((goal_over_pad(0.5, 0.3) - 1.0).abs() < 1e-6);
-    assert!(goal_over_pad(0.5, 0.8) < 0.0);
 }

@@ -35,11 +35,6 @@ pub struct Delivery3dConfig {
     /// destination pad's centre, at any height (the cruise point above the pad is a column, so
     /// the policy cannot settle into hovering just above or below it), m.
     pub switch_radius: f32,
-    /// The descent also waits until the drone is at least this high above the destination
-    /// pad's surface, m (0 = at any height): a drone that sinks on its way in must climb back
-    /// before the landing phase pays, so cutting the corner down towards the pad, past the
-    /// obstacles beside it, does not pay.
-    pub switch_floor: f32,
     /// The take-off waypoint above the start pad counts as reached within this distance, m.
     /// The climb need not be precise: within 0.1 m, PPO settled on some seeds into hovering
     /// 0.4 m short of it.
@@ -111,7 +106,6 @@ impl Default for Delivery3dConfig {
             hold_s: 0.5,
             cruise_height: 1.0,
             switch_radius: 0.2,
-            switch_floor: 0.0,
             takeoff_radius: 0.3,
             landing_depth: 0.1,
             delivered_bonus: 100.0,
@@ -157,16 +151,6 @@ impl Delivery3dConfig {
         c.non_negative("delivery3d.hold_s", self.hold_s as f64);
         c.positive("delivery3d.cruise_height", self.cruise_height as f64);
         c.positive("delivery3d.switch_radius", self.switch_radius as f64);
-        c.check(
-            (0.0..self.cruise_height).contains(&self.switch_floor),
-            "delivery3d.switch_floor",
-            || {
-                format!(
-                    "expected 0 <= switch_floor < delivery3d.cruise_height = {}, got {}",
-                    self.cruise_height, self.switch_floor
-                )
-            },
-        );
         c.positive("delivery3d.takeoff_radius", self.takeoff_radius as f64);
         c.non_negative("delivery3d.landing_depth", self.landing_depth as f64);
         c.non_negative("delivery3d.delivered_bonus", self.delivered_bonus as f64);
