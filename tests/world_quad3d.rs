@@ -269,6 +269,38 @@ fn flying_into_an_obstacle_ends_as_collided() {
 }
 
 #[test]
+fn the_collision_penalty_is_charged_once_in_the_clearance_term() {
+    let clearance = REWARD_TERMS.iter().position(|t| *t == "clearance").unwrap();
+    let mut cfg = Quad3dConfig::default();
+    cfg.reward.collision_penalty = 50.0;
+    let mut task = hover3d_task(&cfg);
+    task.obstacles = vec![Obstacle::Sphere {
+        centre: [0.4, 0.0, 1.0],
+        radius: 0.15,
+    }];
+    task.rays = true;
+    let mut w = Quad3d::new(cfg, task);
+    let mut obs = vec![0.0; w.obs_dim()];
+    w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
+    w.sim_mut()
+        .set_velocity(Vector::new(1.5, 0.0, 0.0), Vector::ZERO);
+    let mut before = Vec::new();
+    let end = loop {
+        let s = w.step(&HOVER, &mut obs);
+        if s.terminated {
+            break s;
+        }
+        assert!(before.len() < 30, "no collision");
+        before.push(s.info.terms[clearance]);
+    };
+    assert_eq!(end.info.outcome, Some(Outcome::Collided));
+    // Before the contact the term is its usual 0 or its weight; the contact step charges it.
+    assert!(before.iter().all(|&t| t >= 0.0), "{before:?}");
+    assert_eq!(end.info.terms[clearance], -50.0);
+    assert!((end.info.terms.iter().sum::<f32>() - end.reward).abs() < 1e-3);
+}
+
+#[test]
 fn range_readings_match_the_distance_to_a_known_box() {
     let mut w = obstacle_world(vec![Obstacle::Box {
         centre: [1.0, 0.0, 1.0],

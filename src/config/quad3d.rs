@@ -206,6 +206,9 @@ pub struct Quad3dReward {
     pub speed_limit: f32,
     /// Distance to the nearest obstacle below which `clearance` pays 0, m.
     pub clearance_distance: f32,
+    /// Charged once, in the `clearance` term, on the step the drone hits an obstacle (0 = not
+    /// at all: a collision then costs only the reward the episode would have gone on earning).
+    pub collision_penalty: f32,
     /// Roll and pitch limit of the `control` term, degrees.
     pub control_tilt_deg: f32,
 }
@@ -229,6 +232,7 @@ impl Default for Quad3dReward {
             overspeed: 0.0,
             speed_limit: 1.0,
             clearance_distance: 0.2,
+            collision_penalty: 0.0,
             control_tilt_deg: 30.0,
         }
     }
@@ -541,6 +545,10 @@ impl Quad3dConfig {
         c.non_negative(
             "quad3d.reward.clearance_distance",
             r.clearance_distance as f64,
+        );
+        c.non_negative(
+            "quad3d.reward.collision_penalty",
+            r.collision_penalty as f64,
         );
         c.positive("quad3d.reward.control_tilt_deg", r.control_tilt_deg as f64);
         c.positive("quad3d.success_radius", self.success_radius as f64);

@@ -1251,6 +1251,9 @@ impl Quad3d {
         }
         let remaining = self.task.max_steps.saturating_sub(e.steps);
         self.reward_terms_of(i, &mut info.terms);
+        if collided {
+            info.terms[3] -= self.cfg.reward.collision_penalty;
+        }
         if delivered {
             let bonus = self
                 .task
