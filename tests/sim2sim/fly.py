@@ -119,15 +119,20 @@ class Observer:
 
     PATTERNS = [
         (re.compile(r"goal_error_([xyz])$"), "goal_error"),
+        (re.compile(r"goal_error_integral_([xyz])$"), "integral"),
         (re.compile(r"rotation_([0-8])$"), "rotation"),
         (re.compile(r"velocity_([xyz])$"), "velocity"),
         (re.compile(r"angular_velocity_body_([xyz])$"), "angvel"),
         (re.compile(r"action_t-([0-9]+)_([0-3])$"), "action"),
     ]
 
-    def __init__(self, names, where):
+    def __init__(self, names, where, integral_tau=0.0, control_dt=1.0 / 30.0):
         self.fields = []
         self.history = 0
+        # The goal error's leaky integral (quad3d.error_integral_s): each reading adds e*dt to
+        # exp(-dt/tau) of the last.
+        self.tau, self.dt = integral_tau, control_dt
+        self.integral = None
         for i, name in enumerate(names):
             for pat, kind in self.PATTERNS:
                 m = pat.match(name)
@@ -147,16 +152,30 @@ class Observer:
             else:
                 raise ModelError(f"{where}: observation {i} is {name!r}, which a hover3d flight "
                                  "does not provide (expected goal_error_*, rotation_0..8, "
-                                 "velocity_*, angular_velocity_body_*, action_t-K_I)")
+                                 "velocity_*, angular_velocity_body_*, action_t-K_I, "
+                                 "goal_error_integral_*)")
+        if any(kind == "integral" for kind, _ in self.fields) and self.tau <= 0.0:
+            raise ModelError(f"{where}: the observation has goal_error_integral_* but "
+                             "quad3d.error_integral_s is not > 0")
+
+    def reset(self, n):
+        """A new batch of episodes: the integral starts from nothing."""
+        self.integral = np.zeros((n, 3))
 
     def build(self, target, pos, rot, vel, angvel, history):
         """Observations (N, D) float32; `history` (N, H, 4) newest first."""
         n = len(pos)
         obs = np.empty((n, len(self.fields)), dtype=np.float32)
         err = target[None, :] - pos
+        if self.tau > 0.0:
+            if self.integral is None or len(self.integral) != n:
+                self.reset(n)
+            self.integral = math.exp(-self.dt / self.tau) * self.integral + self.dt * err
         for j, (kind, ix) in enumerate(self.fields):
             if kind == "goal_error":
                 obs[:, j] = err[:, ix]
+            elif kind == "integral":
+                obs[:, j] = self.integral[:, ix]
             elif kind == "rotation":
                 obs[:, j] = rot[:, ix[0], ix[1]]
             elif kind == "velocity":
@@ -273,6 +292,7 @@ def fly(policy, air, amap, observer, conditions, episodes, seed, rk4=1):
     depth = max(observer.history, int(latency.max()) + 1, 1)
     chosen = np.zeros((n, depth, 4))
     policy.reset(n)
+    observer.reset(n)
     steps, hold = air.episode_steps, air.hold_steps
     active = np.ones(n, dtype=bool)
     within = np.zeros(n, dtype=int)
@@ -381,7 +401,7 @@ def main(argv=None):
         if args.onnx:
             meta, sess = load_onnx_metadata(args.onnx)
             air, amap, names = checkpoint_facts(meta, args.onnx)
-            observer = Observer(names, args.onnx)
+            observer = Observer(names, args.onnx, air.error_integral_s, 1.0 / air.control_hz)
             inputs = sess.get_inputs()[0].shape
             if len(inputs) != 2 or inputs[1] != len(names):
                 raise ModelError(f"{args.onnx}: input shape {inputs} does not match the "

@@ -58,6 +58,7 @@ QUAD3D_DEFAULTS = {
     "motor_range": 0.1,
     "action_history": 1,
     "motor_tau": 0.0,
+    "error_integral_s": 0.0,
     "drag": [0.0, 0.0, 0.0],
     "body_half": [0.045, 0.045, 0.015],
     "success_radius": 0.1,
@@ -113,6 +114,7 @@ class Airframe:
         self.action_map = str(q["action_map"])
         self.motor_range = float(q["motor_range"])
         self.motor_tau = float(q["motor_tau"])
+        self.error_integral_s = float(q["error_integral_s"])
         self.drag = np.array(q["drag"], dtype=np.float64)
         self.body_half = np.array(q["body_half"], dtype=np.float64)
         self.success_radius = float(q["success_radius"])
