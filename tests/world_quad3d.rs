@@ -220,7 +220,11 @@ fn the_error_integral_sums_the_goal_error_and_forgets_it_with_its_time_constant(
 }
 
 fn obstacle_world(obstacles: Vec<Obstacle>) -> Quad3d {
-    let cfg = Quad3dConfig::default();
+    obstacle_world_with(Quad3dConfig::default(), obstacles)
+}
+
+/// The hover task flown by `cfg` among `obstacles`, with its range readings.
+fn obstacle_world_with(cfg: Quad3dConfig, obstacles: Vec<Obstacle>) -> Quad3d {
     let mut task = hover3d_task(&cfg);
     task.obstacles = obstacles;
     task.rays = true;
@@ -273,13 +277,11 @@ fn the_collision_penalty_is_charged_once_in_the_clearance_term() {
     let clearance = REWARD_TERMS.iter().position(|t| *t == "clearance").unwrap();
     let mut cfg = Quad3dConfig::default();
     cfg.reward.collision_penalty = 50.0;
-    let mut task = hover3d_task(&cfg);
-    task.obstacles = vec![Obstacle::Sphere {
+    let sphere = Obstacle::Sphere {
         centre: [0.4, 0.0, 1.0],
         radius: 0.15,
-    }];
-    task.rays = true;
-    let mut w = Quad3d::new(cfg, task);
+    };
+    let mut w = obstacle_world_with(cfg, vec![sphere]);
     let mut obs = vec![0.0; w.obs_dim()];
     w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
     w.sim_mut()
@@ -344,10 +346,7 @@ fn tilted_rays_see_the_top_of_a_low_box_and_beams_see_a_pillar_beside_the_line()
         tilted_rays_deg: vec![-45.0],
         ..Default::default()
     };
-    let mut task = hover3d_task(&cfg);
-    task.obstacles = vec![low_box];
-    task.rays = true;
-    let mut w = Quad3d::new(cfg, task);
+    let mut w = obstacle_world_with(cfg, vec![low_box]);
     assert_eq!(w.obs_dim(), BASE_OBS_DIM + NUM_RAYS + 4);
     let mut obs = vec![0.0; w.obs_dim()];
     w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
@@ -375,10 +374,7 @@ fn tilted_rays_see_the_top_of_a_low_box_and_beams_see_a_pillar_beside_the_line()
             ray_radius: beam,
             ..Default::default()
         };
-        let mut task = hover3d_task(&cfg);
-        task.obstacles = vec![pillar.clone()];
-        task.rays = true;
-        let mut w = Quad3d::new(cfg, task);
+        let mut w = obstacle_world_with(cfg, vec![pillar.clone()]);
         let mut obs = vec![0.0; w.obs_dim()];
         w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
         assert_eq!(obs[BASE_OBS_DIM] < 1.0, sees, "beam {beam}");
