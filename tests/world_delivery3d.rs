@@ -80,7 +80,14 @@ fn every_episode_draws_its_own_layout_and_the_scene_holds_it() {
 
 /// A world with nothing in the way, its drone put at rest `dz` above the pad plus `dxy`.
 fn above_the_pad(dxy: Vector, dz: f32) -> Quad3d {
-    let c = config(&["delivery3d.obstacle_count=[0, 0]"]);
+    above_the_pad_with(dxy, dz, &[])
+}
+
+/// [`above_the_pad`] with more config overrides.
+fn above_the_pad_with(dxy: Vector, dz: f32, sets: &[&str]) -> Quad3d {
+    let mut all = vec!["delivery3d.obstacle_count=[0, 0]"];
+    all.extend_from_slice(sets);
+    let c = config(&all);
     let mut w = delivery3d(&c);
     let mut obs = vec![0.0; World::obs_dim(&w)];
     w.reset(11, &mut obs);
@@ -115,6 +122,35 @@ fn a_gentle_touchdown_on_the_pad_delivers_and_others_do_not() {
     let end = descend(&mut w, 0.6).unwrap();
     assert_eq!(end.info.outcome, Some(Outcome::Crashed), "{end:?}");
     assert!(end.info.touchdown.unwrap().vertical_speed > 0.3);
+}
+
+#[test]
+fn the_rest_of_the_episode_is_paid_discounted_by_rest_discount() {
+    // The same delivery, the lump undiscounted and at 0.99: the stage term differs by the
+    // full rate times (remaining − Σ 0.99^k over the remaining steps).
+    let lump = |sets: &[&str]| {
+        let mut w = above_the_pad_with(Vector::ZERO, 0.8, sets);
+        let end = descend(&mut w, 0.15).unwrap();
+        assert_eq!(end.info.outcome, Some(Outcome::Delivered), "{end:?}");
+        term(&end, "stage")
+    };
+    let full = lump(&[]);
+    let discounted = lump(&["delivery3d.rest_discount=0.99"]);
+    // 25 s at 30 Hz less a landing of about 6 s leaves some 560 steps; discounted at 0.99 they
+    // weigh under 100 steps, so the lump shrinks to under a quarter of itself.
+    assert!(discounted > 100.0, "{discounted}");
+    assert!(discounted < 0.25 * full, "{discounted} against {full}");
+    let err = Config::from_toml_str(
+        "",
+        "delivery.toml",
+        &[
+            "env.name=delivery3d".into(),
+            "delivery3d.rest_discount=1.5".into(),
+        ],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("delivery3d.rest_discount"), "{err}");
 }
 
 #[test]

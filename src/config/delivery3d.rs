@@ -44,6 +44,13 @@ pub struct Delivery3dConfig {
     pub landing_depth: f32,
     /// Paid once on a delivery, besides the rest of the episode at the full rate.
     pub delivered_bonus: f32,
+    /// Discount of the rest of the episode paid on a delivery: the lump is the full rate
+    /// summed over the remaining steps, step k weighted by `rest_discount`^k. At 1 (the default)
+    /// it is the full rate times the remaining steps, so with a training discount γ < 1 every
+    /// step sooner is worth more than the step itself; at γ it is what staying at the full rate
+    /// to the end would have earned, and arriving sooner pays only the flight's shortfall from
+    /// the full rate.
+    pub rest_discount: f32,
     /// Weight of the reward's `landing` term. Once the goal is the touchdown it pays
     /// exp(−(d/touchdown_radius)²)·f(s) per step, d the horizontal distance from the pad's
     /// centre and s the descent speed over `landing_speed`: f = s up to 1 (nothing for
@@ -109,6 +116,7 @@ impl Default for Delivery3dConfig {
             takeoff_radius: 0.3,
             landing_depth: 0.1,
             delivered_bonus: 100.0,
+            rest_discount: 1.0,
             landing_reward: 3.0,
             landing_speed: 0.15,
             obstacle_count: [2, 5],
@@ -154,6 +162,11 @@ impl Delivery3dConfig {
         c.positive("delivery3d.takeoff_radius", self.takeoff_radius as f64);
         c.non_negative("delivery3d.landing_depth", self.landing_depth as f64);
         c.non_negative("delivery3d.delivered_bonus", self.delivered_bonus as f64);
+        c.check(
+            self.rest_discount > 0.0 && self.rest_discount <= 1.0,
+            "delivery3d.rest_discount",
+            || format!("expected a discount in (0, 1], got {}", self.rest_discount),
+        );
         c.non_negative("delivery3d.landing_reward", self.landing_reward as f64);
         c.positive("delivery3d.landing_speed", self.landing_speed as f64);
         let [n0, n1] = self.obstacle_count;

@@ -1255,18 +1255,29 @@ impl Quad3d {
             info.terms[3] -= self.cfg.reward.collision_penalty;
         }
         if delivered {
-            let bonus = self
+            let (bonus, discount) = self
                 .task
                 .delivery
                 .as_ref()
-                .map_or(0.0, |d| d.delivered_bonus);
-            info.terms[6] += remaining as f32 * self.full_rate(i) + bonus;
+                .map_or((0.0, 1.0), |d| (d.delivered_bonus, d.rest_discount));
+            info.terms[6] += rest_of_episode(remaining, discount) * self.full_rate(i) + bonus;
         }
         self.episodes[i].previous_position = p;
         laps.lap(&mut t.rules);
         self.write_obs(i, obs);
         laps.lap(&mut t.observation);
         end.step(info)
+    }
+}
+
+/// The weight of the `remaining` steps of an episode paid at once: Σ discount^k over them (the
+/// step count itself at a discount of 1).
+fn rest_of_episode(remaining: u32, discount: f32) -> f32 {
+    if discount >= 1.0 {
+        remaining as f32
+    } else {
+        let d = discount as f64;
+        ((1.0 - d.powi(remaining as i32)) / (1.0 - d)) as f32
     }
 }
 
