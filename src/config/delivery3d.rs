@@ -162,11 +162,7 @@ impl Delivery3dConfig {
         c.positive("delivery3d.takeoff_radius", self.takeoff_radius as f64);
         c.non_negative("delivery3d.landing_depth", self.landing_depth as f64);
         c.non_negative("delivery3d.delivered_bonus", self.delivered_bonus as f64);
-        c.check(
-            self.rest_discount > 0.0 && self.rest_discount <= 1.0,
-            "delivery3d.rest_discount",
-            || format!("expected a discount in (0, 1], got {}", self.rest_discount),
-        );
+        c.unit("delivery3d.rest_discount", self.rest_discount as f64);
         c.non_negative("delivery3d.landing_reward", self.landing_reward as f64);
         c.positive("delivery3d.landing_speed", self.landing_speed as f64);
         let [n0, n1] = self.obstacle_count;
