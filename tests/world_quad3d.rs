@@ -313,7 +313,7 @@ fn range_readings_match_the_distance_to_a_known_box() {
     w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
     let range = w.sim().vehicle().config().ray_range;
     let rays = &obs[BASE_OBS_DIM..];
-    let dirs = ray_directions(8, &[]);
+    let dirs = ray_directions(8, &[], 4);
     assert_eq!(dirs[0], Vector::X);
     assert!(
         (rays[0] * range - 0.9).abs() < 1e-4,
@@ -352,7 +352,7 @@ fn tilted_rays_see_the_top_of_a_low_box_and_beams_see_a_pillar_beside_the_line()
     w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
     let range = w.sim().vehicle().config().ray_range;
     let rays = &obs[BASE_OBS_DIM..];
-    let dirs = ray_directions(8, &[-45.0]);
+    let dirs = ray_directions(8, &[-45.0], 4);
     assert_eq!(dirs.len(), 14);
     assert!((dirs[8] - Vector::new(0.5f32.sqrt(), 0.0, -(0.5f32.sqrt()))).length() < 1e-6);
     assert_eq!((dirs[12], dirs[13]), (Vector::Z, -Vector::Z));
@@ -362,6 +362,17 @@ fn tilted_rays_see_the_top_of_a_low_box_and_beams_see_a_pillar_beside_the_line()
         (down_ahead - 0.2 * 2f32.sqrt()).abs() < 1e-3,
         "{down_ahead}"
     );
+    // Eight azimuths per elevation: the second tilted ray looks down between +x and +y.
+    let dirs = ray_directions(8, &[-45.0], 8);
+    assert_eq!(dirs.len(), 18);
+    assert!((dirs[9] - Vector::new(0.5, 0.5, -(0.5f32.sqrt()))).length() < 1e-6);
+    let cfg = Quad3dConfig {
+        tilted_rays_deg: vec![-45.0],
+        tilted_ray_azimuths: 8,
+        ..Default::default()
+    };
+    let w = obstacle_world_with(cfg, vec![]);
+    assert_eq!(w.obs_dim(), BASE_OBS_DIM + NUM_RAYS + 8);
     // The beam: a 0.1 m pillar 0.15 m beside the line towards +x, 1 m ahead, hides from a thin
     // ray and not from a 0.1 m beam.
     let pillar = Obstacle::Cylinder {

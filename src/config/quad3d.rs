@@ -73,6 +73,9 @@ pub struct Quad3dConfig {
     /// four rays, towards +x, +y, −x and −y tilted by it, which see the top of an obstacle
     /// ahead or what lies above or below the flight; none by default.
     pub tilted_rays_deg: Vec<f32>,
+    /// Rays per tilted elevation, evenly spread from +x: the default 4 look towards +x, +y, −x
+    /// and −y; 8 leave 45° between them, like the default horizontal rays.
+    pub tilted_ray_azimuths: usize,
     /// Reward weights and shapes.
     pub reward: Quad3dReward,
     /// Radius around the final target that counts as there, m.
@@ -114,6 +117,7 @@ impl Default for Quad3dConfig {
             horizontal_rays: 8,
             ray_radius: 0.0,
             tilted_rays_deg: Vec::new(),
+            tilted_ray_azimuths: 4,
             reward: Quad3dReward::default(),
             success_radius: 0.1,
             success_hold_s: 1.0,
@@ -521,6 +525,11 @@ impl Quad3dConfig {
                     self.tilted_rays_deg
                 )
             },
+        );
+        c.check(
+            (1..=64).contains(&self.tilted_ray_azimuths),
+            "quad3d.tilted_ray_azimuths",
+            || format!("expected 1 to 64 rays, got {}", self.tilted_ray_azimuths),
         );
         let r = &self.reward;
         for (k, v) in [

@@ -101,19 +101,24 @@ pub const REWARD_TERMS: &[&str] = &[
 ];
 
 /// Unit directions of the range-finder rays, world frame: `horizontal` rays evenly spread
-/// starting at +x (the default 8: every 45°), then for each elevation of `tilted_deg` four rays
-/// tilted by it (degrees, up positive) towards +x, +y, −x and −y, then straight up and straight
-/// down.
-pub fn ray_directions(horizontal: usize, tilted_deg: &[f32]) -> Vec<Vector> {
+/// starting at +x (the default 8: every 45°), then for each elevation of `tilted_deg`
+/// `tilted_azimuths` rays tilted by it (degrees, up positive), evenly spread starting at +x (4:
+/// towards +x, +y, −x and −y), then straight up and straight down.
+pub fn ray_directions(
+    horizontal: usize,
+    tilted_deg: &[f32],
+    tilted_azimuths: usize,
+) -> Vec<Vector> {
     let step = std::f32::consts::TAU / horizontal as f32;
+    let tilted_step = std::f32::consts::TAU / tilted_azimuths as f32;
     let flat = (0..horizontal).map(move |i| {
         let a = i as f32 * step;
         Vector::new(a.cos(), a.sin(), 0.0)
     });
     let tilted = tilted_deg.iter().flat_map(|e| {
         let (sin_e, cos_e) = e.to_radians().sin_cos();
-        (0..4).map(move |k| {
-            let a = k as f32 * std::f32::consts::FRAC_PI_2;
+        (0..tilted_azimuths).map(move |k| {
+            let a = k as f32 * tilted_step;
             Vector::new(cos_e * a.cos(), cos_e * a.sin(), sin_e)
         })
     });
@@ -593,7 +598,11 @@ impl Quad3d {
             })
             .collect();
         let rays = if task.rays {
-            ray_directions(cfg.horizontal_rays, &cfg.tilted_rays_deg)
+            ray_directions(
+                cfg.horizontal_rays,
+                &cfg.tilted_rays_deg,
+                cfg.tilted_ray_azimuths,
+            )
         } else {
             Vec::new()
         };
