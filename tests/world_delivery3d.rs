@@ -205,6 +205,9 @@ fn bad_layouts_are_refused_by_key() {
     assert_eq!(e.key, "delivery3d.landing_start_height");
     let e = err(&["delivery3d.landing_speed=0"]);
     assert_eq!(e.key, "delivery3d.landing_speed");
+    let e = err(&["delivery3d.switch_floor=1.5"]);
+    assert_eq!(e.key, "delivery3d.switch_floor");
+    assert!(e.to_string().contains("cruise_height"), "{e}");
 }
 
 /// A world whose every episode starts in the landing phase, `h` above resting on the pad.
@@ -418,4 +421,34 @@ fn the_goal_lookahead_caps_the_observed_goal_error_and_not_the_reward() {
     let (sw, sl) = (w.step(&[0.3; 4], &mut ow), l.step(&[0.3; 4], &mut ol));
     assert_eq!(sw.reward, sl.reward);
     assert_ne!(w.observation_frame(), l.observation_frame());
+}
+
+#[test]
+fn the_descent_starts_over_the_pad_and_not_below_the_switch_floor() {
+    // The take-off waypoint counts as reached anywhere (a 10 m radius), so a drone put over the
+    // destination pad is on its way there: within the switch radius its goal becomes the
+    // touchdown, unless it is below the switch floor.
+    for (floor, dz, descends) in [(0.0, 0.3, true), (0.8, 0.3, false), (0.8, 0.85, true)] {
+        let w = above_the_pad_with(
+            Vector::new(0.05, 0.0, 0.0),
+            dz,
+            &[
+                "delivery3d.takeoff_radius=10",
+                &format!("delivery3d.switch_floor={floor}"),
+            ],
+        );
+        let goals = w.episode_goals();
+        let expected = if descends { goals[2] } else { goals[1] };
+        assert_eq!(w.goal(), expected, "floor {floor}, {dz} m up");
+    }
+    // Out of the switch radius nothing switches, at any height.
+    let w = above_the_pad_with(
+        Vector::new(0.3, 0.0, 0.0),
+        0.9,
+        &[
+            "delivery3d.takeoff_radius=10",
+            "delivery3d.switch_floor=0.8",
+        ],
+    );
+    assert_eq!(w.goal(), w.episode_goals()[1]);
 }

@@ -32,9 +32,13 @@ pub struct Delivery3dConfig {
     /// Height of the cruise waypoints above the pads, m.
     pub cruise_height: f32,
     /// The descent starts once the drone is within this horizontal distance of the
-    /// destination pad's centre, at any height (the cruise point above the pad is a column, so
-    /// the policy cannot settle into hovering just above or below it), m.
+    /// destination pad's centre, at any height from `switch_floor` up (the cruise point above
+    /// the pad is a column, so the policy cannot settle into hovering just above or below it), m.
     pub switch_radius: f32,
+    /// The lowest height above the destination pad at which the descent can start, m (0: any
+    /// height). Below it the drone must climb back first, so descending early, before it is
+    /// over the pad, buys no time.
+    pub switch_floor: f32,
     /// The take-off waypoint above the start pad counts as reached within this distance, m.
     /// The climb need not be precise: within 0.1 m, PPO settled on some seeds into hovering
     /// 0.4 m short of it.
@@ -113,6 +117,7 @@ impl Default for Delivery3dConfig {
             hold_s: 0.5,
             cruise_height: 1.0,
             switch_radius: 0.2,
+            switch_floor: 0.0,
             takeoff_radius: 0.3,
             landing_depth: 0.1,
             delivered_bonus: 100.0,
@@ -159,6 +164,16 @@ impl Delivery3dConfig {
         c.non_negative("delivery3d.hold_s", self.hold_s as f64);
         c.positive("delivery3d.cruise_height", self.cruise_height as f64);
         c.positive("delivery3d.switch_radius", self.switch_radius as f64);
+        c.check(
+            (0.0..=self.cruise_height).contains(&self.switch_floor),
+            "delivery3d.switch_floor",
+            || {
+                format!(
+                    "expected 0 to delivery3d.cruise_height ({} m), got {}",
+                    self.cruise_height, self.switch_floor
+                )
+            },
+        );
         c.positive("delivery3d.takeoff_radius", self.takeoff_radius as f64);
         c.non_negative("delivery3d.landing_depth", self.landing_depth as f64);
         c.non_negative("delivery3d.delivered_bonus", self.delivered_bonus as f64);

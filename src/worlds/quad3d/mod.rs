@@ -934,12 +934,14 @@ impl Quad3d {
     /// Whether a drone at `p` has reached goal `k` of `goals` and moves on. A mission's
     /// waypoint is reached within `switch_radius`. A delivery's take-off waypoint is reached
     /// within `takeoff_radius`; its cruise point above the destination pad within
-    /// `switch_radius` of the pad's vertical axis, at any height.
+    /// `switch_radius` of the pad's vertical axis, at `switch_floor` or more above the pad.
     fn reached(&self, goals: &[Vector], k: usize, p: Vector) -> bool {
         let e = goals[k] - p;
         match (&self.task.delivery, k) {
             (Some(d), 0) => e.length() <= d.takeoff_radius,
-            (Some(d), 1) => e.x.hypot(e.y) <= d.switch_radius,
+            (Some(d), 1) => {
+                e.x.hypot(e.y) <= d.switch_radius && d.cruise_height - e.z >= d.switch_floor
+            }
             _ => e.length() <= self.task.switch_radius,
         }
     }
