@@ -373,6 +373,21 @@ fn tilted_rays_see_the_top_of_a_low_box_and_beams_see_a_pillar_beside_the_line()
     };
     let w = obstacle_world_with(cfg, vec![]);
     assert_eq!(w.obs_dim(), BASE_OBS_DIM + NUM_RAYS + 8);
+    // What the tilted readings measure is part of the observation's description, so a network
+    // trained on one elevation is not flown with another of the same size.
+    let frame = |deg: f32| {
+        let cfg = Quad3dConfig {
+            tilted_rays_deg: vec![deg],
+            ..Default::default()
+        };
+        obstacle_world_with(cfg, vec![]).observation_frame()
+    };
+    assert!(
+        frame(-30.0).contains("tilted [-30.0] degrees, 4 each"),
+        "{}",
+        frame(-30.0)
+    );
+    assert_ne!(frame(-30.0), frame(-40.0));
     // The beam: a 0.1 m pillar 0.15 m beside the line towards +x, 1 m ahead, hides from a thin
     // ray and not from a 0.1 m beam.
     let pillar = Obstacle::Cylinder {

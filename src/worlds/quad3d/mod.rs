@@ -1562,6 +1562,12 @@ impl ReplayView for Quad3d {
         if self.task.rays && self.cfg.ray_radius > 0.0 {
             frame += &format!(", range-finder beams of {} m", self.cfg.ray_radius);
         }
+        if self.task.rays && !self.cfg.tilted_rays_deg.is_empty() {
+            frame += &format!(
+                ", range finders tilted {:?} degrees, {} each",
+                self.cfg.tilted_rays_deg, self.cfg.tilted_ray_azimuths
+            );
+        }
         if self.cfg.error_integral_s > 0.0 {
             frame += &format!(
                 ", goal error integrated over {} s",
