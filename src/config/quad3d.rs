@@ -70,8 +70,9 @@ pub struct Quad3dConfig {
     /// them. The up and down rays stay thin.
     pub ray_radius: f32,
     /// Elevations of tilted range finders of obstacle tasks, degrees (up positive): each adds
-    /// four rays, towards +x, +y, −x and −y tilted by it, which see the top of an obstacle
-    /// ahead or what lies above or below the flight; none by default.
+    /// `tilted_ray_azimuths` rays tilted by it (by default four, towards +x, +y, −x and −y),
+    /// which see the top of an obstacle ahead or what lies above or below the flight; none by
+    /// default.
     pub tilted_rays_deg: Vec<f32>,
     /// Rays per tilted elevation, evenly spread from +x: the default 4 look towards +x, +y, −x
     /// and −y; 8 leave 45° between them, like the default horizontal rays.

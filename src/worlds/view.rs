@@ -47,8 +47,8 @@ pub trait ReplayView: World {
     /// are expressed in (`world`, or `route` for a delivery observed along its route,
     /// `delivery3d.route_frame`), then anything else that changes what a value means (a goal
     /// error capped at `delivery3d.goal_lookahead`, range finders with beams of
-    /// `quad3d.ray_radius` or tilted by `quad3d.tilted_rays_deg`). The names stay the same either way, so a network is bound to this
-    /// as to its names.
+    /// `quad3d.ray_radius` or tilted by `quad3d.tilted_rays_deg`). The names stay the same
+    /// either way, so a network is bound to this as to its names.
     fn observation_frame(&self) -> String {
         "world".into()
     }

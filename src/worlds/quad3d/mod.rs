@@ -109,20 +109,21 @@ pub fn ray_directions(
     tilted_deg: &[f32],
     tilted_azimuths: usize,
 ) -> Vec<Vector> {
-    let step = std::f32::consts::TAU / horizontal as f32;
-    let tilted_step = std::f32::consts::TAU / tilted_azimuths as f32;
-    let flat = (0..horizontal).map(move |i| {
-        let a = i as f32 * step;
-        Vector::new(a.cos(), a.sin(), 0.0)
-    });
-    let tilted = tilted_deg.iter().flat_map(|e| {
-        let (sin_e, cos_e) = e.to_radians().sin_cos();
-        (0..tilted_azimuths).map(move |k| {
-            let a = k as f32 * tilted_step;
+    // `n` rays evenly spread from +x, at elevation (sin, cos).
+    let ring = |n: usize, (sin_e, cos_e): (f32, f32)| {
+        let step = std::f32::consts::TAU / n as f32;
+        (0..n).map(move |k| {
+            let a = k as f32 * step;
             Vector::new(cos_e * a.cos(), cos_e * a.sin(), sin_e)
         })
-    });
-    flat.chain(tilted).chain([Vector::Z, -Vector::Z]).collect()
+    };
+    let tilted = tilted_deg
+        .iter()
+        .flat_map(|e| ring(tilted_azimuths, e.to_radians().sin_cos()));
+    ring(horizontal, (0.0, 1.0))
+        .chain(tilted)
+        .chain([Vector::Z, -Vector::Z])
+        .collect()
 }
 
 /// One drone of a [`QuadSim`]: its vehicle model, its wind, and its state at the physics step
@@ -940,7 +941,8 @@ impl Quad3d {
         match (&self.task.delivery, k) {
             (Some(d), 0) => e.length() <= d.takeoff_radius,
             (Some(d), 1) => {
-                e.x.hypot(e.y) <= d.switch_radius && d.cruise_height - e.z >= d.switch_floor
+                let height_above_pad = d.cruise_height - e.z;
+                e.x.hypot(e.y) <= d.switch_radius && height_above_pad >= d.switch_floor
             }
             _ => e.length() <= self.task.switch_radius,
         }
