@@ -291,3 +291,25 @@ fn the_ramp_narrows_every_range_towards_nominal() {
     assert_eq!(full.at_strength(0.0).mass, [1.0, 1.0]);
     assert_eq!(full.at_strength(1.0), full);
 }
+
+#[test]
+fn a_ramp_start_holds_the_nominal_airframe_until_the_ramp_begins() {
+    let late = RandomizeConfig {
+        mass: [0.8, 1.2],
+        ramp_steps: 100,
+        ramp_start: 1000,
+        ..RandomizeConfig::default()
+    };
+    assert_eq!(late.strength_at(0), 0.0);
+    assert_eq!(late.strength_at(999), 0.0);
+    assert_eq!(late.strength_at(1000), 0.0);
+    assert_eq!(late.strength_at(1050), 0.5);
+    assert_eq!(late.strength_at(1100), 1.0);
+    assert_eq!(late.at_strength(late.strength_at(500)).mass, [1.0, 1.0]);
+    let sudden = RandomizeConfig {
+        ramp_steps: 0,
+        ..late.clone()
+    };
+    assert_eq!(sudden.strength_at(999), 0.0);
+    assert_eq!(sudden.strength_at(1000), 1.0);
+}

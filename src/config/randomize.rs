@@ -56,9 +56,13 @@ pub struct RandomizeConfig {
     /// Correlation time of the gusts, s.
     pub gust_time_s: f32,
     /// Training only: every range widens linearly from the nominal value to its full width over
-    /// the first `ramp_steps` env steps (a curriculum; 0 = full width from the start).
+    /// `ramp_steps` env steps from `ramp_start` (a curriculum; 0 = full width from the start).
     /// Evaluation always draws from the full ranges.
     pub ramp_steps: u64,
+    /// Training only: env steps flown on the nominal airframe before the ramp begins (0 = the
+    /// ramp starts at once). A task learned nominally first, then under the widening ranges,
+    /// in one run.
+    pub ramp_start: u64,
 }
 
 impl Default for RandomizeConfig {
@@ -80,6 +84,7 @@ impl Default for RandomizeConfig {
             gust: [0.0, 0.0],
             gust_time_s: 0.5,
             ramp_steps: 0,
+            ramp_start: 0,
         }
     }
 }
@@ -91,13 +96,16 @@ impl RandomizeConfig {
         *self != RandomizeConfig::default()
     }
 
-    /// How wide the ranges are after `env_steps` of training: from 0 (nominal) to 1 (full)
-    /// over `ramp_steps`.
+    /// How wide the ranges are after `env_steps` of training: 0 (nominal) for the first
+    /// `ramp_start` steps, then rising to 1 (full) over `ramp_steps`.
     pub fn strength_at(&self, env_steps: u64) -> f32 {
-        if self.ramp_steps == 0 || env_steps >= self.ramp_steps {
+        let Some(into_ramp) = env_steps.checked_sub(self.ramp_start) else {
+            return 0.0;
+        };
+        if self.ramp_steps == 0 || into_ramp >= self.ramp_steps {
             1.0
         } else {
-            (env_steps as f64 / self.ramp_steps as f64) as f32
+            (into_ramp as f64 / self.ramp_steps as f64) as f32
         }
     }
 
@@ -128,6 +136,7 @@ impl RandomizeConfig {
             gust: add(self.gust),
             gust_time_s: self.gust_time_s,
             ramp_steps: self.ramp_steps,
+            ramp_start: self.ramp_start,
         }
     }
 
