@@ -234,6 +234,35 @@ fn bad_ranges_are_refused_with_the_key() {
 }
 
 #[test]
+fn worlds_restarted_at_strength_zero_fly_the_nominal_airframe_from_their_first_episode() {
+    use flightschool::worlds::VecEnv;
+    let randomized = hover_config(RandomizeConfig {
+        mass: [1.3, 1.3],
+        position_noise: [0.05, 0.05],
+        wind: [0.2, 0.2],
+        ramp_start: 1000,
+        ..RandomizeConfig::default()
+    });
+    let nominal = hover_config(RandomizeConfig::default());
+    let make = |c: &Config| VecEnv::new((0..3).map(|_| make_world(c)).collect(), 7);
+    let bits = |e: &VecEnv| e.obs.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    let mut held = make(&randomized);
+    let mut plain = make(&nominal);
+    assert_ne!(
+        bits(&held),
+        bits(&plain),
+        "the first episodes start at full strength"
+    );
+    held.restart_at_strength(randomized.randomize.strength_at(0));
+    let hover = vec![0.0f32; 12];
+    for t in 0..60 {
+        assert_eq!(bits(&held), bits(&plain), "step {t}");
+        held.step(&hover);
+        plain.step(&hover);
+    }
+}
+
+#[test]
 fn a_ramped_vector_of_worlds_restores_its_episodes_in_progress_exactly() {
     use flightschool::snapshot::Snapshot;
     use flightschool::worlds::VecEnv;

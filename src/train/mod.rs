@@ -127,7 +127,10 @@ impl<'a> Run<'a> {
             };
             resume(&run_dir, config, parts)?
         } else {
-            fresh(config, opts, &metrics_path, &mut policy, env.reward_terms())?
+            let fresh = fresh(config, opts, &metrics_path, &mut policy, env.reward_terms())?;
+            // The worlds' first episodes fly the curriculum's strength, not the full ranges.
+            env.restart_at_strength(config.randomize.strength_at(fresh.0.env_steps));
+            fresh
         };
         let total = config.train.total_steps;
         let bar = Progress::detect(total, "steps", opts.progress, config.train.progress_every_s);

@@ -337,6 +337,20 @@ impl VecEnv {
         }
     }
 
+    /// Sets the `[randomize]` strength and starts every world's episode again from its own
+    /// seed under it: the episodes a vector of worlds begins with are drawn at full strength,
+    /// so a run whose curriculum starts below full restarts them before its first step.
+    pub fn restart_at_strength(&mut self, strength: f32) {
+        if strength == self.strength {
+            return;
+        }
+        self.give_every_world_strength(strength);
+        for i in 0..self.episode_seeds.len() {
+            let seed = self.episode_seeds[i];
+            self.reset_episode(i, seed);
+        }
+    }
+
     /// Sets the strength of every world, and of the episodes reset from now on.
     fn give_every_world_strength(&mut self, strength: f32) {
         self.strength = strength;
