@@ -160,6 +160,19 @@ fn init_from_continues_from_the_checkpoint() {
 }
 
 #[test]
+fn init_from_a_file_that_has_trained_the_whole_budget_is_refused() {
+    let dir = scratch("init-spent");
+    let out = bin()
+        .args(["train", "--quiet", "--total-steps", "4096", "--run-dir"])
+        .arg(&dir)
+        .arg("--init-from")
+        .arg(run_dir().join("final.safetensors"))
+        .output()
+        .unwrap();
+    assert_one_clear_line(&out, &["--init-from", "train.total_steps", "4096"]);
+}
+
+#[test]
 fn ctrl_c_saves_and_exits_cleanly() {
     let dir = scratch("ctrlc");
     let mut child = bin()

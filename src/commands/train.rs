@@ -33,7 +33,8 @@ pub struct TrainArgs {
           conflicts_with_all = ["config", "env", "algo", "seed", "total_steps", "run_dir", "set", "init_from"])]
     pub resume: Option<PathBuf>,
     /// Start a new run from a policy file's weights and observation normaliser (fine-tuning);
-    /// the optimiser, worlds and generators start fresh.
+    /// the optimiser, worlds and generators start fresh. The env-step count goes on from the
+    /// file's, so `--total-steps` (and the schedules and `randomize` ramp) count from it.
     #[arg(long, value_name = "FILE")]
     pub init_from: Option<PathBuf>,
     /// Overwrite the run directory if it already holds a run. Without it, a --run-dir that

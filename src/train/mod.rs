@@ -382,7 +382,19 @@ fn fresh(
     terms: &[&str],
 ) -> Result<(LoopState, CsvLog, Vec<MetricsRow>)> {
     let env_steps = match &opts.init_from {
-        Some(path) => init_from(path, config, policy)?,
+        Some(path) => {
+            let trained = init_from(path, config, policy)?;
+            let total = config.train.total_steps;
+            if trained >= total {
+                bail!(
+                    "{}: --init-from: the file has trained {trained} env steps and \
+                     train.total_steps is {total}, so nothing is left to train (the count goes \
+                     on from the file's); expected a train.total_steps above {trained}",
+                    path.display()
+                );
+            }
+            trained
+        }
         None => 0,
     };
     let log = CsvLog::create_with_terms(metrics_path, terms)
