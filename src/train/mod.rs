@@ -382,19 +382,7 @@ fn fresh(
     terms: &[&str],
 ) -> Result<(LoopState, CsvLog, Vec<MetricsRow>)> {
     let env_steps = match &opts.init_from {
-        Some(path) => {
-            let trained = init_from(path, config, policy)?;
-            let total = config.train.total_steps;
-            if trained >= total {
-                bail!(
-                    "{}: --init-from: the file has trained {trained} env steps and \
-                     train.total_steps is {total}, so nothing is left to train (the count goes \
-                     on from the file's); expected a train.total_steps above {trained}",
-                    path.display()
-                );
-            }
-            trained
-        }
+        Some(path) => init_from(path, config, policy)?,
         None => 0,
     };
     let log = CsvLog::create_with_terms(metrics_path, terms)
@@ -442,7 +430,8 @@ fn resume(
 }
 
 /// Fills `policy` with a policy file's weights and normaliser (`--init-from`), refusing one of
-/// another world or architecture; returns the env steps the file had trained.
+/// another world or architecture, or one that has trained the config's whole step budget;
+/// returns the env steps the file had trained.
 fn init_from(path: &Path, config: &Config, policy: &mut ActorCritic) -> Result<u64> {
     let (loaded, loaded_cfg, ckpt) = load_policy(path)?;
     if loaded_cfg.world_label() != config.world_label() || loaded_cfg.policy != config.policy {
@@ -456,12 +445,22 @@ fn init_from(path: &Path, config: &Config, policy: &mut ActorCritic) -> Result<u
         policy.set_tensor(&name, &values)?;
     }
     let steps = ckpt.meta("env_steps")?;
-    steps.parse().with_context(|| {
+    let trained: u64 = steps.parse().with_context(|| {
         format!(
             "{}: metadata env_steps `{steps}` is not a step count",
             path.display()
         )
-    })
+    })?;
+    let total = config.train.total_steps;
+    if trained >= total {
+        bail!(
+            "{}: --init-from: the file has trained {trained} env steps and train.total_steps is \
+             {total}, so nothing is left to train (the count goes on from the file's); expected \
+             a train.total_steps above {trained}",
+            path.display()
+        );
+    }
+    Ok(trained)
 }
 
 /// The first non-finite quantity of an update, described (`the gradient norm is NaN`), or
