@@ -820,6 +820,10 @@ fn eval_set_changes_the_world_and_refuses_what_the_network_depends_on() {
             &["delivery3d.goal_lookahead", "capped"][..],
         ),
         ("quad3d.ray_radius=0.1", &["quad3d.ray_radius", "beams"][..]),
+        (
+            "quad3d.ray_fan=3",
+            &["quad3d.ray_fan", "nearest of 3 rays"][..],
+        ),
     ] {
         refused("delivery3d-open-ppo.safetensors", set, words);
     }

@@ -4,8 +4,8 @@
 
 use flightschool::config::{Obstacle, Quad3dConfig};
 use flightschool::worlds::quad3d::{
-    hover::hover3d_task, hover3d, mission3d, navigate3d, ray_directions, Quad3d, QuadSim,
-    BASE_OBS_DIM, NUM_RAYS, REWARD_TERMS,
+    fan_offsets, hover::hover3d_task, hover3d, mission3d, navigate3d, ray_directions, Quad3d,
+    QuadSim, BASE_OBS_DIM, NUM_RAYS, REWARD_TERMS,
 };
 use flightschool::worlds::vehicles::fleet::Fleet;
 use flightschool::worlds::vehicles::quadrotor::{QuadState, Quadrotor};
@@ -335,7 +335,7 @@ fn range_readings_match_the_distance_to_a_known_box() {
 }
 
 #[test]
-fn tilted_rays_see_the_top_of_a_low_box_and_beams_see_a_pillar_beside_the_line() {
+fn tilted_rays_see_the_top_of_a_low_box_and_beams_and_fans_see_a_pillar_beside_the_line() {
     // A box whose top is 0.2 m below the drone, from 0.1 m ahead: the horizontal ray towards +x
     // passes over it; the ray tilted 45° down towards +x meets its top 0.2 m ahead.
     let low_box = Obstacle::Box {
@@ -406,6 +406,33 @@ fn tilted_rays_see_the_top_of_a_low_box_and_beams_see_a_pillar_beside_the_line()
         assert_eq!(obs[BASE_OBS_DIM] < 1.0, sees, "beam {beam}");
         // The down ray stays thin and reads the ground 1 m below.
         assert!((obs[BASE_OBS_DIM + 9] * 2.0 - 1.0).abs() < 1e-3);
+    }
+    // The fan: a 0.1 m pillar 0.25 m beside the line towards +x, 1 m ahead (14° off it),
+    // hides from the single ray towards +x and not from a fan of three (at -15°, 0° and +15°),
+    // whose reading is the nearest hit; the observation keeps its size.
+    let pillar = Obstacle::Cylinder {
+        centre: [1.0, 0.25, 1.0],
+        radius: 0.1,
+        half_height: 1.0,
+    };
+    let fan = fan_offsets(8, 3);
+    assert!((fan[0].1.atan2(fan[0].0).to_degrees() + 15.0).abs() < 1e-4);
+    assert_eq!(fan[1], (1.0, 0.0));
+    for (rays, sees) in [(1, false), (3, true)] {
+        let cfg = Quad3dConfig {
+            ray_fan: rays,
+            ..Default::default()
+        };
+        let mut w = obstacle_world_with(cfg, vec![pillar.clone()]);
+        assert_eq!(w.obs_dim(), BASE_OBS_DIM + NUM_RAYS);
+        let mut obs = vec![0.0; w.obs_dim()];
+        w.reset_to(Vector::new(0.0, 0.0, 1.0), &mut obs);
+        let ahead = obs[BASE_OBS_DIM] * 2.0;
+        assert_eq!(ahead < 1.0, sees, "fan of {rays}: {ahead} m");
+        if sees {
+            assert!((0.85..0.95).contains(&ahead), "{ahead} m");
+            assert!(w.observation_frame().contains("nearest of 3 rays"));
+        }
     }
 }
 

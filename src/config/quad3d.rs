@@ -69,6 +69,12 @@ pub struct Quad3dConfig {
     /// (the ground ignored), so no obstacle narrower than the gap between rays hides between
     /// them. The up and down rays stay thin.
     pub ray_radius: f32,
+    /// Rays per horizontal range-finder reading, spread evenly across the reading's sector
+    /// (360° / `horizontal_rays`, centred on its direction); the reading is the nearest hit
+    /// among them. The default 1 casts one ray; 3 of the default 8 readings cast at −15°, 0°
+    /// and +15° of each, so nothing wider than the gap between two rays of one sector hides
+    /// between the readings, and the observation keeps its size.
+    pub ray_fan: usize,
     /// Elevations of tilted range finders of obstacle tasks, degrees (up positive): each adds
     /// `tilted_ray_azimuths` rays tilted by it (by default four, towards +x, +y, −x and −y),
     /// which see the top of an obstacle ahead or what lies above or below the flight; none by
@@ -117,6 +123,7 @@ impl Default for Quad3dConfig {
             ray_range: 2.0,
             horizontal_rays: 8,
             ray_radius: 0.0,
+            ray_fan: 1,
             tilted_rays_deg: Vec::new(),
             tilted_ray_azimuths: 4,
             reward: Quad3dReward::default(),
@@ -507,6 +514,9 @@ impl Quad3dConfig {
             "quad3d.ray_radius",
             || format!("expected 0 to 0.5 m, got {}", self.ray_radius),
         );
+        c.check((1..=9).contains(&self.ray_fan), "quad3d.ray_fan", || {
+            format!("expected 1 to 9 rays per reading, got {}", self.ray_fan)
+        });
         c.check(
             (4..=64).contains(&self.horizontal_rays),
             "quad3d.horizontal_rays",

@@ -126,6 +126,20 @@ pub fn ray_directions(
         .collect()
 }
 
+/// The azimuth offsets, as (cos, sin), of the `per_reading` rays that make up each of
+/// `horizontal` readings: spread evenly across the reading's sector of 360°/`horizontal`,
+/// centred on its direction (3 of the default 8 readings: −15°, 0° and +15°).
+pub fn fan_offsets(horizontal: usize, per_reading: usize) -> Vec<(f32, f32)> {
+    let sector = std::f32::consts::TAU / horizontal as f32;
+    let step = sector / per_reading as f32;
+    (0..per_reading)
+        .map(|k| {
+            let (sin, cos) = ((k as f32 - (per_reading - 1) as f32 / 2.0) * step).sin_cos();
+            (cos, sin)
+        })
+        .collect()
+}
+
 /// One drone of a [`QuadSim`]: its vehicle model, its wind, and its state at the physics step
 /// of an obstacle contact (the control step stops there for it).
 struct Drone {
@@ -565,6 +579,9 @@ pub struct Quad3d {
     rpm_cmds: Vec<[f32; 4]>,
     /// The range finders' directions (none without obstacles).
     rays: Vec<Vector>,
+    /// The (cos, sin) of each horizontal reading's fan of rays about its own direction
+    /// (`quad3d.ray_fan`; one ray, straight, by default).
+    fan: Vec<(f32, f32)>,
 }
 
 impl Quad3d {
@@ -607,8 +624,10 @@ impl Quad3d {
         } else {
             Vec::new()
         };
+        let fan = fan_offsets(cfg.horizontal_rays, cfg.ray_fan);
         let mut w = Quad3d {
             rays,
+            fan,
             cfg,
             task,
             sim,
@@ -997,11 +1016,28 @@ impl Quad3d {
             let to_world = frame.map(|f| f.inverse());
             let beam = self.cfg.ray_radius;
             for (o, d) in obs[rays_at..rays_at + n].iter_mut().zip(&self.rays) {
-                let dir = to_world.map_or(*d, |f| f * *d);
-                *o = if beam > 0.0 && d.z == 0.0 {
-                    self.sim.cast_ball(s.position, dir, range, beam)
+                let cast = |d: Vector| {
+                    let dir = to_world.map_or(d, |f| f * d);
+                    if beam > 0.0 && d.z == 0.0 {
+                        self.sim.cast_ball(s.position, dir, range, beam)
+                    } else {
+                        self.sim.cast_ray(s.position, dir, range)
+                    }
+                };
+                // A horizontal reading is the nearest of its fan's rays.
+                *o = if d.z == 0.0 {
+                    self.fan
+                        .iter()
+                        .map(|&(cos, sin)| {
+                            cast(Vector::new(
+                                d.x * cos - d.y * sin,
+                                d.x * sin + d.y * cos,
+                                0.0,
+                            ))
+                        })
+                        .fold(range, f32::min)
                 } else {
-                    self.sim.cast_ray(s.position, dir, range)
+                    cast(*d)
                 } / range;
             }
         }
@@ -1563,6 +1599,12 @@ impl ReplayView for Quad3d {
         }
         if self.task.rays && self.cfg.ray_radius > 0.0 {
             frame += &format!(", range-finder beams of {} m", self.cfg.ray_radius);
+        }
+        if self.task.rays && self.cfg.ray_fan > 1 {
+            frame += &format!(
+                ", each horizontal range finder the nearest of {} rays across its sector",
+                self.cfg.ray_fan
+            );
         }
         if self.task.rays && !self.cfg.tilted_rays_deg.is_empty() {
             frame += &format!(
