@@ -577,11 +577,9 @@ pub struct Quad3d {
     times: Option<StepTimes>,
     /// Each drone's rotor commands for the control step being flown.
     rpm_cmds: Vec<[f32; 4]>,
-    /// The range finders' directions (none without obstacles).
-    rays: Vec<Vector>,
-    /// The (cos, sin) of each horizontal reading's fan of rays about its own direction
-    /// (`quad3d.ray_fan`; one ray, straight, by default).
-    fan: Vec<(f32, f32)>,
+    /// Each range-finder reading's ray directions (none without obstacles): a horizontal
+    /// reading's fan (`quad3d.ray_fan`; one ray by default), one ray for the others.
+    rays: Vec<Vec<Vector>>,
 }
 
 impl Quad3d {
@@ -615,19 +613,31 @@ impl Quad3d {
                 frame: None,
             })
             .collect();
+        let fan = fan_offsets(cfg.horizontal_rays, cfg.ray_fan);
         let rays = if task.rays {
             ray_directions(
                 cfg.horizontal_rays,
                 &cfg.tilted_rays_deg,
                 cfg.tilted_ray_azimuths,
             )
+            .into_iter()
+            .map(|d| {
+                if d.z == 0.0 {
+                    fan.iter()
+                        .map(|&(cos, sin)| {
+                            Vector::new(d.x * cos - d.y * sin, d.x * sin + d.y * cos, 0.0)
+                        })
+                        .collect()
+                } else {
+                    vec![d]
+                }
+            })
+            .collect()
         } else {
             Vec::new()
         };
-        let fan = fan_offsets(cfg.horizontal_rays, cfg.ray_fan);
         let mut w = Quad3d {
             rays,
-            fan,
             cfg,
             task,
             sim,
@@ -1015,30 +1025,17 @@ impl Quad3d {
             let n = self.rays.len();
             let to_world = frame.map(|f| f.inverse());
             let beam = self.cfg.ray_radius;
-            for (o, d) in obs[rays_at..rays_at + n].iter_mut().zip(&self.rays) {
-                let cast = |d: Vector| {
-                    let dir = to_world.map_or(d, |f| f * d);
-                    if beam > 0.0 && d.z == 0.0 {
-                        self.sim.cast_ball(s.position, dir, range, beam)
-                    } else {
-                        self.sim.cast_ray(s.position, dir, range)
-                    }
-                };
-                // A horizontal reading is the nearest of its fan's rays.
-                *o = if d.z == 0.0 {
-                    self.fan
-                        .iter()
-                        .map(|&(cos, sin)| {
-                            cast(Vector::new(
-                                d.x * cos - d.y * sin,
-                                d.x * sin + d.y * cos,
-                                0.0,
-                            ))
-                        })
-                        .fold(range, f32::min)
+            let cast = |d: Vector| {
+                let dir = to_world.map_or(d, |f| f * d);
+                if beam > 0.0 && d.z == 0.0 {
+                    self.sim.cast_ball(s.position, dir, range, beam)
                 } else {
-                    cast(*d)
-                } / range;
+                    self.sim.cast_ray(s.position, dir, range)
+                }
+            };
+            // Each reading is the nearest hit of its rays.
+            for (o, dirs) in obs[rays_at..rays_at + n].iter_mut().zip(&self.rays) {
+                *o = dirs.iter().map(|&d| cast(d)).fold(range, f32::min) / range;
             }
         }
         if self.task.goals.len() > 1 {
