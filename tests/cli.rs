@@ -802,6 +802,10 @@ fn eval_set_changes_the_world_and_refuses_what_the_network_depends_on() {
         ),
         ("quad3d.mass=-1", &["quad3d.mass", "> 0"][..]),
         (
+            "quad3d.motor_expo=0.5",
+            &["quad3d.motor_expo", "rotor commands", "expo"][..],
+        ),
+        (
             "quad3d.hover.nope=1",
             &["quad3d.hover.nope", "unknown field"][..],
         ),

@@ -33,6 +33,32 @@ fn constants_match_the_crazyflie_table() {
 }
 
 #[test]
+fn the_expo_is_finer_near_hover_and_keeps_the_ends() {
+    let q = Quadrotor::new(Quad3dConfig {
+        motor_range: 0.3,
+        motor_expo: 2.0 / 3.0,
+        ..Quad3dConfig::default()
+    });
+    let h = q.hover_rpm();
+    assert_eq!(q.command_to_rpm(0.0), h);
+    assert!((q.command_to_rpm(1.0) - 1.3 * h).abs() < 1e-1);
+    assert!((q.command_to_rpm(-1.0) - 0.7 * h).abs() < 1e-1);
+    // Near hover the slope is (1 − e)·range = 0.1 of hover per unit of command.
+    let slope = (q.command_to_rpm(0.01) - q.command_to_rpm(-0.01)) / 0.02 / h;
+    assert!((slope - 0.1).abs() < 1e-3, "slope {slope}");
+    assert_eq!(q.action_map_json()["expo"], serde_json::json!(0.6666667));
+    let linear = Quadrotor::new(Quad3dConfig::default());
+    assert!(linear.action_map_json().get("expo").is_none());
+    for y in [-1.0f32, -0.7, -0.05, 0.0, 0.3, 0.99] {
+        let a = flightschool::config::inverse_expo_curve(y, 0.9);
+        assert!(
+            (flightschool::config::expo_curve(a, 0.9) - y).abs() < 1e-5,
+            "{y} -> {a}"
+        );
+    }
+}
+
+#[test]
 fn hover_command_holds_altitude_within_a_centimetre_for_two_seconds() {
     let cfg = Quad3dConfig::default();
     let mut sim = sim_at(&cfg, &[], Vector::new(0.0, 0.0, 1.0));

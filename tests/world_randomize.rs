@@ -222,6 +222,7 @@ fn bad_ranges_are_refused_with_the_key() {
             vec!["randomize.rotor_asymmetry"],
         ),
         ("quad3d.action_history=0", vec!["quad3d.action_history"]),
+        ("quad3d.motor_expo=1", vec!["quad3d.motor_expo", "[0, 1)"]),
         ("quad3d.action_map=\"pwm\"", vec!["quad3d.action_map"]),
     ] {
         let mut args = vec!["train", "--set", hover, "--set", set];

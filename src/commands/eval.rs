@@ -283,7 +283,7 @@ pub fn with_world_overrides(
         if changed.action_map != trained.action_map {
             return Err(refuse(
                 "a value that keeps how the network's actions become rotor commands (the \
-                 checkpoint's `action_map`: hover RPM, range, rotor constants); to fly another \
+                 checkpoint's `action_map`: hover RPM, range, expo, rotor constants); to fly another \
                  airframe under the same commands, set a `randomize` range instead, e.g. \
                  randomize.mass=[1.2,1.2]"
                     .into(),

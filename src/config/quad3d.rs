@@ -38,6 +38,10 @@ pub struct Quad3dConfig {
     /// Half-width of the command-to-RPM map around hover (fraction of hover RPM), for
     /// `action_map = "rpm_around_hover"`.
     pub motor_range: f32,
+    /// Expo of the `rpm_around_hover` map, as on a radio transmitter's sticks: the command a
+    /// becomes (1 − e)·a + e·a³ before it is scaled by `motor_range`, so the map is finer near
+    /// hover (its slope there (1 − e)·motor_range) and keeps its full range at a = ±1. 0 = linear.
+    pub motor_expo: f32,
     /// Past actions in the observation: the last `action_history` actions, newest first
     /// (1 = the previous action only).
     pub action_history: usize,
@@ -113,6 +117,7 @@ impl Default for Quad3dConfig {
             control_hz: 30,
             action_map: ActionMapKind::RpmAroundHover,
             motor_range: 0.1,
+            motor_expo: 0.0,
             action_history: 1,
             error_integral_s: 0.0,
             motor_tau: 0.0,
@@ -135,6 +140,32 @@ impl Default for Quad3dConfig {
             mission: Mission3dConfig::default(),
         }
     }
+}
+
+/// The expo curve of `quad3d.motor_expo`: (1 − e)·a + e·a³, odd and increasing for e < 1, equal
+/// to a at a = 0 and ±1.
+pub fn expo_curve(a: f32, expo: f32) -> f32 {
+    (1.0 - expo) * a + expo * a * a * a
+}
+
+/// The inverse of [`expo_curve`] on [−1, 1]: the a whose curve is `y` (y clamped to [−1, 1]).
+pub fn inverse_expo_curve(y: f32, expo: f32) -> f32 {
+    let y = y.clamp(-1.0, 1.0);
+    if expo <= 0.0 {
+        return y;
+    }
+    // Newton from a = y: the curve is convex on one side of 0 and concave on the other, so the
+    // iteration moves monotonically towards the root; a dozen steps reach f32 precision.
+    let mut a = y;
+    for _ in 0..12 {
+        let slope = (1.0 - expo) + 3.0 * expo * a * a;
+        let step = (expo_curve(a, expo) - y) / slope;
+        a -= step;
+        if step.abs() < 1e-7 {
+            break;
+        }
+    }
+    a.clamp(-1.0, 1.0)
 }
 
 /// The longest action history an observation may carry, in control steps.
@@ -488,6 +519,11 @@ impl Quad3dConfig {
             self.motor_range > 0.0 && self.motor_range <= 1.0,
             "quad3d.motor_range",
             || format!("expected a number in (0, 1], got {}", self.motor_range),
+        );
+        c.check(
+            (0.0..1.0).contains(&self.motor_expo),
+            "quad3d.motor_expo",
+            || format!("expected a number in [0, 1), got {}", self.motor_expo),
         );
         c.non_negative("quad3d.motor_tau", self.motor_tau as f64);
         c.check(

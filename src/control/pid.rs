@@ -23,7 +23,8 @@
 //!    attitude's differential thrust has priority: when a rotor would leave the thrust range the
 //!    command map can reach, the collective gives way first, then the differential is scaled.
 //! 5. **Inverse command map.** Each thrust becomes the action that asks for it under
-//!    `quad3d.action_map` (`rpm_around_hover` with `quad3d.motor_range`, clamped to [−1, 1], or
+//!    `quad3d.action_map` (`rpm_around_hover` with `quad3d.motor_range` and `quad3d.motor_expo`,
+//!    clamped to [−1, 1], or
 //!    `thrust_fraction`).
 //!
 //! Every constant it uses is the NOMINAL one of `config.quad3d` (mass, inertia, kf, km, arm,
@@ -181,6 +182,7 @@ struct Airframe {
     max_rpm: f32,
     map: ActionMapKind,
     motor_range: f32,
+    motor_expo: f32,
     dt: f32,
 }
 
@@ -198,6 +200,7 @@ impl Airframe {
             max_rpm: hover_rpm * q.thrust_to_weight.sqrt(),
             map: q.action_map,
             motor_range: q.motor_range,
+            motor_expo: q.motor_expo,
             dt: 1.0 / q.control_hz as f32,
         }
     }
@@ -223,7 +226,8 @@ impl Airframe {
             ActionMapKind::RpmAroundHover => {
                 let rpm = (thrust / self.kf).sqrt();
                 if self.motor_range > 0.0 {
-                    (rpm / self.hover_rpm - 1.0) / self.motor_range
+                    let curved = (rpm / self.hover_rpm - 1.0) / self.motor_range;
+                    crate::config::inverse_expo_curve(curved, self.motor_expo)
                 } else {
                     0.0
                 }
@@ -507,12 +511,17 @@ mod tests {
 
     #[test]
     fn the_inverse_map_inverts_the_world_map() {
-        for map in ["rpm_around_hover", "thrust_fraction"] {
+        for (map, expo) in [
+            ("rpm_around_hover", 0.0),
+            ("rpm_around_hover", 0.6),
+            ("thrust_fraction", 0.0),
+        ] {
             let c = config(
                 "[env]\nname = \"hover3d\"\n",
                 &[
                     &format!("quad3d.action_map=\"{map}\""),
                     "quad3d.motor_range=0.3",
+                    &format!("quad3d.motor_expo={expo}"),
                 ],
             );
             let af = Airframe::nominal(&c.quad3d);

@@ -178,6 +178,10 @@ class ActionMap:
             if not isinstance(spec.get("range"), (int, float)):
                 raise ModelError(f"{where}: rpm_around_hover needs a number at key 'range'")
             self.range = float(spec["range"])
+            expo = spec.get("expo", 0.0)
+            if not isinstance(expo, (int, float)) or not 0.0 <= expo < 1.0:
+                raise ModelError(f"{where}: expected a number in [0, 1) at key 'expo'")
+            self.expo = float(expo)
         if spec.get("rotor_order", ROTOR_ORDER) != ROTOR_ORDER:
             raise ModelError(f"{where}: rotor_order {spec['rotor_order']} is not {ROTOR_ORDER}")
         if spec.get("spin", SPIN) != SPIN:
@@ -194,14 +198,19 @@ class ActionMap:
         """Rotor commands (RPM) for actions `action` (any shape), clamped to [-1, 1] first."""
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         if self.kind == "rpm_around_hover":
-            return np.clip(self.hover_rpm * (1.0 + self.range * a), 0.0, self.max_rpm)
+            curved = (1.0 - self.expo) * a + self.expo * a ** 3
+            return np.clip(self.hover_rpm * (1.0 + self.range * curved), 0.0, self.max_rpm)
         return self.max_rpm * np.sqrt((a + 1.0) / 2.0)
 
     def action(self, rpm):
         """The action that asks for `rpm` (the inverse map, clamped to [-1, 1])."""
         rpm = np.asarray(rpm, dtype=np.float64)
         if self.kind == "rpm_around_hover":
-            a = (rpm / self.hover_rpm - 1.0) / self.range
+            y = np.clip((rpm / self.hover_rpm - 1.0) / self.range, -1.0, 1.0)
+            a = y.copy()
+            for _ in range(30):   # Newton on (1 - e) a + e a^3 = y, increasing for e < 1
+                a = a - ((1.0 - self.expo) * a + self.expo * a ** 3 - y) / (
+                    (1.0 - self.expo) + 3.0 * self.expo * a ** 2)
         else:
             a = 2.0 * (rpm / self.max_rpm) ** 2 - 1.0
         return np.clip(a, -1.0, 1.0)

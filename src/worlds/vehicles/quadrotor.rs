@@ -68,7 +68,8 @@ impl Quadrotor {
         let top = self.true_max_rpm();
         match self.cfg.action_map {
             ActionMapKind::RpmAroundHover => {
-                (self.hover_rpm() * (1.0 + self.cfg.motor_range * a)).clamp(0.0, top)
+                let curved = crate::config::expo_curve(a, self.cfg.motor_expo);
+                (self.hover_rpm() * (1.0 + self.cfg.motor_range * curved)).clamp(0.0, top)
             }
             ActionMapKind::ThrustFraction => top * (0.5 * (a + 1.0)).max(0.0).sqrt(),
         }
@@ -114,6 +115,9 @@ impl Quadrotor {
         });
         if c.action_map == crate::config::ActionMapKind::RpmAroundHover {
             map["range"] = short(c.motor_range);
+            if c.motor_expo > 0.0 {
+                map["expo"] = short(c.motor_expo);
+            }
         }
         map
     }
