@@ -166,6 +166,36 @@ fn resting_on_the_start_pad_is_no_touchdown() {
 }
 
 #[test]
+fn a_delivery_that_does_not_take_off_in_time_ends_as_a_timeout() {
+    let c = config(&["delivery3d.takeoff_within_s=1.5"]);
+    let mut w = delivery3d(&c);
+    let mut obs = vec![0.0; World::obs_dim(&w)];
+    w.reset(2, &mut obs);
+    // Resting on the start pad: ended (terminated, not truncated) 1.5 s = 45 steps in.
+    let mut steps = 0;
+    let end = (0..2000)
+        .map(|_| {
+            steps += 1;
+            w.step(&[-0.5; 4], &mut obs)
+        })
+        .find(|s| s.terminated || s.truncated)
+        .unwrap();
+    assert_eq!((steps, end.terminated), (45, true));
+    assert_eq!(end.info.outcome, Some(Outcome::Timeout));
+    // A climb that leaves half the cruise height behind in time is not ended by it.
+    w.reset(2, &mut obs);
+    let climbed = (0..44).map(|_| w.step(&[1.0; 4], &mut obs)).last().unwrap();
+    assert!(
+        w.sim().state().position.z > 0.5,
+        "{}",
+        w.sim().state().position.z
+    );
+    assert!(!climbed.terminated);
+    let later = w.step(&[0.0; 4], &mut obs);
+    assert!(!later.terminated && !later.truncated);
+}
+
+#[test]
 fn the_pid_delivers_when_nothing_is_in_the_way() {
     let c = config(&["delivery3d.obstacle_count=[0, 0]"]);
     let opts = EvalOptions {

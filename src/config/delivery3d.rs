@@ -43,6 +43,11 @@ pub struct Delivery3dConfig {
     /// The climb need not be precise: within 0.1 m, PPO settled on some seeds into hovering
     /// 0.4 m short of it.
     pub takeoff_radius: f32,
+    /// Ends a delivery that has not taken off — reached the take-off waypoint or half the
+    /// cruise height — this long after its start, as a `timeout`, s (0 = never). Resting on the
+    /// start pad then stops paying the reward it earns there (about 1 a step), so a policy
+    /// cannot settle into it while a wide motor range or a latency makes the climb risky.
+    pub takeoff_within_s: f32,
     /// The last goal lies this far below the pad's surface, so that the reward keeps growing
     /// until the touchdown, m.
     pub landing_depth: f32,
@@ -119,6 +124,7 @@ impl Default for Delivery3dConfig {
             switch_radius: 0.2,
             switch_floor: 0.0,
             takeoff_radius: 0.3,
+            takeoff_within_s: 0.0,
             landing_depth: 0.1,
             delivered_bonus: 100.0,
             rest_discount: 1.0,
@@ -175,6 +181,16 @@ impl Delivery3dConfig {
             },
         );
         c.positive("delivery3d.takeoff_radius", self.takeoff_radius as f64);
+        c.check(
+            (0.0..=self.duration_s).contains(&self.takeoff_within_s),
+            "delivery3d.takeoff_within_s",
+            || {
+                format!(
+                    "expected 0 (off) to delivery3d.duration_s ({} s), got {}",
+                    self.duration_s, self.takeoff_within_s
+                )
+            },
+        );
         c.non_negative("delivery3d.landing_depth", self.landing_depth as f64);
         c.non_negative("delivery3d.delivered_bonus", self.delivered_bonus as f64);
         c.unit("delivery3d.rest_discount", self.rest_discount as f64);

@@ -1045,7 +1045,8 @@ impl Quad3d {
     }
 
     /// A delivery's landing rule for drone `i` in state `s` after its control step (once the
-    /// take-off has reached its waypoint or half the cruise height): `Delivered`
+    /// take-off has reached its waypoint or half the cruise height; before, `Timeout` once
+    /// `takeoff_within_s` has passed): `Delivered`
     /// once it has stayed on the pad for `hold_s` after a gentle touchdown near its centre,
     /// `Crashed` for a touchdown too fast or too tilted, `LandedOffPad` for a gentle one away
     /// from the pad (or sliding off it); `None` meanwhile and for other tasks. A touchdown's
@@ -1064,7 +1065,9 @@ impl Quad3d {
             e.airborne = true;
         }
         if !e.airborne {
-            return None;
+            let limit = spec.takeoff_within_s * self.cfg.control_hz as f32;
+            let late = spec.takeoff_within_s > 0.0 && e.steps as f32 >= limit;
+            return late.then_some(Outcome::Timeout);
         }
         let off = (s.position.x - pad.x).hypot(s.position.y - pad.y);
         if contact.is_some() || (touching && e.touchdown.is_none()) {
