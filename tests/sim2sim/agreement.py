@@ -3,8 +3,8 @@
 
 For a few action sequences (a take-off from the ground; from rest in the air: roll, pitch and
 yaw manoeuvres, seeded random sequences with motor lag, a heavier airframe with drag at 480 Hz,
-an off-centre start, the thrust_fraction map, and [randomize]'s mass, thrust, latency and wind
-against the same perturbations here), it runs
+an off-centre start, the thrust_fraction map, an expo on the rpm map, and [randomize]'s mass,
+thrust, latency and wind against the same perturbations here), it runs
 `flightschool rollout --env hover3d --set ... --actions FILE.json`, which prints every step's
 observation, rebuilds the start state from the reset observation (position = target -
 goal_error; level and at rest; `quad3d.hover.air_start_fraction = 1` for the air starts),
@@ -135,6 +135,8 @@ def cases():
           "motor_tau": 0.03}, AIR, 4,
          manoeuvre(seeded(hover, 8, 0.03), [(50, ROLL, 0.05, 4)]), "air"),
         ("off-centre start, seeded", {}, AIR_OFF_CENTRE, 5, seeded(hover, 9, 0.05), "air"),
+        ("range 0.3 with an expo of 0.6, seeded", {"motor_range": 0.3, "motor_expo": 0.6}, AIR,
+         14, manoeuvre(seeded(hover, 15, 0.1), [(50, ROLL, 0.1, 3)]), "air"),
     ]
     return ([c + (None, None) for c in plain]
             + [(name, quad3d, AIR, seed, actions, "air", randomize, pert)

@@ -56,6 +56,7 @@ QUAD3D_DEFAULTS = {
     "control_hz": 30,
     "action_map": "rpm_around_hover",
     "motor_range": 0.1,
+    "motor_expo": 0.0,
     "action_history": 1,
     "motor_tau": 0.0,
     "error_integral_s": 0.0,
@@ -113,6 +114,7 @@ class Airframe:
             raise ModelError(f"{where}: quad3d.physics_hz must be a multiple of quad3d.control_hz")
         self.action_map = str(q["action_map"])
         self.motor_range = float(q["motor_range"])
+        self.motor_expo = float(q["motor_expo"])
         self.motor_tau = float(q["motor_tau"])
         self.error_integral_s = float(q["error_integral_s"])
         self.drag = np.array(q["drag"], dtype=np.float64)
@@ -191,7 +193,7 @@ class ActionMap:
     def from_airframe(air):
         """The map an airframe's config describes (for flights without a checkpoint)."""
         spec = {"kind": air.action_map, "hover_rpm": air.hover_rpm, "max_rpm": air.max_rpm,
-                "range": air.motor_range}
+                "range": air.motor_range, "expo": air.motor_expo}
         return ActionMap(spec)
 
     def rpm(self, action):
