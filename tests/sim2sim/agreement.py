@@ -108,6 +108,8 @@ def seeded(base, seed, amp, start=5):
 
 ROLL, PITCH, YAW = [1, -1, -1, 1], [-1, -1, 1, 1], [1, -1, 1, -1]
 STEPS = 90
+# A level drop and brake with commands where the expo's cubic term is half the map (a = ±0.7).
+EXPO_CLIMB = [[-0.7] * 4] * 8 + [[0.7] * 4] * 9 + [[0.0] * 4] * 43
 # Starts: on the ground at the origin, or in the air at rest (z in [0.25, 2] m) above it; one
 # case starts off the centre (x, y in [-1, 1] m). At the origin rapier's f32 lever arms are
 # exact (see TOLERANCE), so the other cases measure the dynamics alone.
@@ -135,8 +137,8 @@ def cases():
           "motor_tau": 0.03}, AIR, 4,
          manoeuvre(seeded(hover, 8, 0.03), [(50, ROLL, 0.05, 4)]), "air"),
         ("off-centre start, seeded", {}, AIR_OFF_CENTRE, 5, seeded(hover, 9, 0.05), "air"),
-        ("range 0.3 with an expo of 0.6, seeded", {"motor_range": 0.3, "motor_expo": 0.6}, AIR,
-         14, manoeuvre(seeded(hover, 15, 0.1), [(50, ROLL, 0.1, 3)]), "air"),
+        ("range 0.3 with an expo of 0.6: drop, brake, seeded",
+         {"motor_range": 0.3, "motor_expo": 0.6}, AIR, 14, seeded(EXPO_CLIMB, 15, 0.01), "air"),
     ]
     return ([c + (None, None) for c in plain]
             + [(name, quad3d, AIR, seed, actions, "air", randomize, pert)
