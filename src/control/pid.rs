@@ -24,8 +24,7 @@
 //!    command map can reach, the collective gives way first, then the differential is scaled.
 //! 5. **Inverse command map.** Each thrust becomes the action that asks for it under
 //!    `quad3d.action_map` (`rpm_around_hover` with `quad3d.motor_range` and `quad3d.motor_expo`,
-//!    clamped to [−1, 1], or
-//!    `thrust_fraction`).
+//!    clamped to [−1, 1], or `thrust_fraction`).
 //!
 //! Every constant it uses is the NOMINAL one of `config.quad3d` (mass, inertia, kf, km, arm,
 //! gravity, thrust-to-weight): like a policy, it is not told a randomised airframe, and the

@@ -20,7 +20,8 @@
 //! positive about +z (counter-clockwise seen from above).
 //!
 //! A command a ∈ [−1, 1] maps to `rpm = hover_rpm·(1 + motor_range·a)` clamped to [0, max_rpm]
-//! (with `motor_expo` e > 0, a is first curved to (1 − e)·a + e·a³; default range 0.1: thrust 0.81–1.21 × weight); hover_rpm = √(m·g / 4kf) ≈ 14,468 RPM and
+//! (default range 0.1: thrust 0.81–1.21 × weight; with `motor_expo` e > 0, a is first curved to
+//! (1 − e)·a + e·a³); hover_rpm = √(m·g / 4kf) ≈ 14,468 RPM and
 //! max_rpm = hover_rpm·√(thrust-to-weight) ≈ 21,703 RPM. With `motor_tau` > 0 each rotor follows
 //! its command with a first-order lag, updated every physics step; `drag` adds a linear body-frame
 //! drag force. Physics runs at `physics_hz` with forces recomputed every physics step; the policy
