@@ -196,6 +196,46 @@ fn a_delivery_that_does_not_take_off_in_time_ends_as_a_timeout() {
 }
 
 #[test]
+fn the_training_margin_ends_a_close_pass_as_a_collision_and_evaluation_ignores_it() {
+    // A ball of 0.2 m at (0, 1.5, 1); the drone put at rest 0.1 m from its surface, clear of
+    // touching it (the body's half-diagonal is 0.066 m).
+    let toml = "[delivery3d]\nobstacle_count = [0, 0]\n\
+        obstacles = [{ shape = \"sphere\", centre = [0.0, 1.5, 1.0], radius = 0.2 }]\n";
+    let close_pass = |sets: &[&str], for_evaluation: bool| {
+        let mut overrides = vec!["env.name=delivery3d".to_string()];
+        overrides.extend(sets.iter().map(|s| s.to_string()));
+        let mut c = Config::from_toml_str(toml, "delivery.toml", &overrides).unwrap();
+        if for_evaluation {
+            c = c.for_evaluation();
+        }
+        let mut w = delivery3d(&c);
+        let mut obs = vec![0.0; World::obs_dim(&w)];
+        w.reset(4, &mut obs);
+        w.reset_to(Vector::new(0.0, 1.2, 1.0), &mut obs);
+        w.step(&[0.0; 4], &mut obs)
+    };
+    let margin = ["delivery3d.train_margin=0.1"];
+    let ended = close_pass(&margin, false);
+    assert!(ended.terminated);
+    assert_eq!(ended.info.outcome, Some(Outcome::Collided));
+    // Without the margin, or in an evaluation of the same config, the pass goes on.
+    for flown in [close_pass(&[], false), close_pass(&margin, true)] {
+        assert!(
+            !flown.terminated && !flown.truncated,
+            "{:?}",
+            flown.info.outcome
+        );
+    }
+    // A margin past 1 m is refused by its key.
+    let overrides = [
+        "env.name=delivery3d".to_string(),
+        "delivery3d.train_margin=1.5".to_string(),
+    ];
+    let err = Config::from_toml_str("", "delivery.toml", &overrides).unwrap_err();
+    assert!(err.to_string().contains("delivery3d.train_margin"), "{err}");
+}
+
+#[test]
 fn the_pid_delivers_when_nothing_is_in_the_way() {
     let c = config(&["delivery3d.obstacle_count=[0, 0]"]);
     let opts = EvalOptions {

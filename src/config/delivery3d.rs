@@ -48,6 +48,11 @@ pub struct Delivery3dConfig {
     /// start pad then stops paying the reward it earns there (about 1 a step), so a policy
     /// cannot settle into it while a wide motor range or a latency makes the climb risky.
     pub takeoff_within_s: f32,
+    /// Training only: an episode ends as `collided` once the drone's bounding sphere (the
+    /// half-diagonal of `quad3d.body_half`) comes within this distance of an obstacle, as if
+    /// every obstacle were this much larger, m (0 = real contacts only). The policy learns to
+    /// keep this margin; held-out evaluation judges real contacts alone.
+    pub train_margin: f32,
     /// The last goal lies this far below the pad's surface, so that the reward keeps growing
     /// until the touchdown, m.
     pub landing_depth: f32,
@@ -125,6 +130,7 @@ impl Default for Delivery3dConfig {
             switch_floor: 0.0,
             takeoff_radius: 0.3,
             takeoff_within_s: 0.0,
+            train_margin: 0.0,
             landing_depth: 0.1,
             delivered_bonus: 100.0,
             rest_discount: 1.0,
@@ -190,6 +196,11 @@ impl Delivery3dConfig {
                     self.duration_s, self.takeoff_within_s
                 )
             },
+        );
+        c.check(
+            (0.0..=1.0).contains(&self.train_margin),
+            "delivery3d.train_margin",
+            || format!("expected 0 (off) to 1 m, got {}", self.train_margin),
         );
         c.non_negative("delivery3d.landing_depth", self.landing_depth as f64);
         c.non_negative("delivery3d.delivered_bonus", self.delivered_bonus as f64);

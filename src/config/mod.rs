@@ -263,6 +263,7 @@ impl Config {
         c.quad3d.hover.air_start_fraction = 0.0;
         c.quad3d.mission.air_start_fraction = 0.0;
         c.delivery3d.air_start_fraction = 0.0;
+        c.delivery3d.train_margin = 0.0;
         c.track3d.train_shapes.clear();
         c.track3d.train_period_s = [0.0, 0.0];
         c

@@ -1045,6 +1045,14 @@ impl Quad3d {
         }
     }
 
+    /// Whether a drone at `p` is within a delivery's `train_margin` of an obstacle (never when
+    /// the margin is 0, as in every evaluation).
+    fn within_train_margin(&self, p: Vector) -> bool {
+        let margin = self.task.delivery.as_ref().map_or(0.0, |d| d.train_margin);
+        let reach = Vector::from_array(self.cfg.body_half).length() + margin;
+        margin > 0.0 && self.sim.distance_to_obstacles(p) < reach
+    }
+
     /// A delivery's landing rule for drone `i` in state `s` after its control step (once the
     /// take-off has reached its waypoint or half the cruise height; before, `Timeout` once
     /// `takeoff_within_s` has passed): `Delivered`
@@ -1240,9 +1248,9 @@ impl Quad3d {
         t: &mut StepTimes,
     ) -> Step {
         self.episodes[i].steps += 1;
-        let collided = self.sim.collided(i);
-        self.advance_goal(i);
         let s = self.sim.state_of(i);
+        let collided = self.sim.collided(i) || self.within_train_margin(s.position);
+        self.advance_goal(i);
         let p = s.position;
         let out = p.cmplt(self.task.bounds_min).any() || p.cmpgt(self.task.bounds_max).any();
         let mut terminal = if collided {
