@@ -192,14 +192,25 @@ pub fn run_episodes(
 /// `policy` as the action chooser of an evaluation (`opts.stochastic`: sampled actions, from a
 /// generator seeded by `opts.seed` and [`POLICY_ACTION_SALT`]; otherwise the deterministic
 /// ones): what [`run_episodes`] and the replays fly.
+///
+/// Each world's row goes through the networks on its own. A matrix product's kernel depends on
+/// how many rows it multiplies, so a row's actions batched with 15 others differ from its
+/// actions alone in the last bits, and a flight near the edge of its outcome can end
+/// otherwise: row by row, an episode flies the same in `eval`, in a replay (one world) and on
+/// any batching, as a deployed policy flies it (one observation at a time).
 pub fn policy_actor<'a>(
     policy: &'a mut ActorCritic,
     opts: &EvalOptions,
 ) -> impl FnMut(&[f32], &mut Vec<f32>) -> Result<()> + 'a {
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ POLICY_ACTION_SALT);
-    let (mut obs, deterministic) = (Vec::new(), !opts.stochastic);
+    let (mut obs, mut row_actions) = (Vec::new(), Vec::new());
+    let deterministic = !opts.stochastic;
     move |raw, actions| {
-        policy.act_env(raw, false, deterministic, &mut rng, &mut obs, actions)?;
+        actions.clear();
+        for row in raw.chunks(policy.obs_dim.max(1)) {
+            policy.act_env(row, false, deterministic, &mut rng, &mut obs, &mut row_actions)?;
+            actions.extend_from_slice(&row_actions);
+        }
         Ok(())
     }
 }

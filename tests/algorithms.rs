@@ -1,5 +1,6 @@
 //! Algorithm building blocks against hand-computed values: GAE and returns, distribution
-//! log-probabilities and entropies, the PPO ratio, gradient clipping, LayerNorm gradients.
+//! log-probabilities and entropies, the PPO ratio, gradient clipping, LayerNorm gradients, and an
+//! evaluation's actions for a row the same batched or alone.
 
 use candle_core::{Device, Tensor, Var};
 use flightschool::algos::gae::{discounted_returns, gae};
@@ -169,5 +170,31 @@ fn every_parameter_gets_a_gradient_through_layer_norm() {
             .unwrap_or_else(|| panic!("{name} has no gradient"));
         let n: f32 = g.sqr().unwrap().sum_all().unwrap().to_scalar().unwrap();
         assert!(n > 0.0, "{name} has a zero gradient");
+    }
+}
+
+#[test]
+fn an_evaluated_row_gets_the_same_actions_batched_or_alone() {
+    // The delivery policy's shape: 33 observations, 64 × 64 tanh, four Gaussian actions.
+    let cfg = PolicySection {
+        hidden: vec![64, 64],
+        ..PolicySection::default()
+    };
+    let space = ActionSpace::Box {
+        low: vec![-1.0; 4],
+        high: vec![1.0; 4],
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut policy = ActorCritic::new(&cfg, 33, &space, &mut rng).unwrap();
+    let rows: Vec<f32> = (0..16 * 33).map(|i| (i as f32 * 0.731).sin()).collect();
+    let opts = flightschool::eval::EvalOptions::default();
+    let mut batched = Vec::new();
+    flightschool::eval::policy_actor(&mut policy, &opts)(&rows, &mut batched).unwrap();
+    assert_eq!(batched.len(), 16 * 4);
+    for (i, row) in rows.chunks(33).enumerate() {
+        let mut alone = Vec::new();
+        flightschool::eval::policy_actor(&mut policy, &opts)(row, &mut alone).unwrap();
+        let bits = |a: &[f32]| a.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&alone), bits(&batched[i * 4..i * 4 + 4]), "row {i}");
     }
 }

@@ -18,6 +18,7 @@ fn configs() -> Vec<(&'static str, Config)> {
         ("navigate3d", of("[env]\nname = \"navigate3d\"\n")),
         ("mission3d", of("[env]\nname = \"mission3d\"\n")),
         ("waypoints3d", of("[env]\nname = \"waypoints3d\"\n")),
+        ("track3d", of("[env]\nname = \"track3d\"\n")),
         (
             "waypoints3d tailsitter",
             of("[env]\nname = \"waypoints3d\"\n[waypoints3d]\nvehicle = \"tailsitter\"\n"),
@@ -95,5 +96,49 @@ fn a_fleet_resumes_its_episodes_exactly() {
             "{name}: the replayed observations equal the saved ones"
         );
         assert!(fly(&mut env, 200, 2) == fly(&mut resumed, 200, 2), "{name}");
+    }
+}
+
+/// What `steps` steps of `world` from `reset(seed)` produce, bit for bit, flying the actions of
+/// a generator seeded with `seed` (the episode ends where the world ends it).
+fn episode(world: &mut dyn flightschool::worlds::World, seed: u64, steps: usize) -> Vec<u32> {
+    let mut obs = vec![0.0; world.obs_dim()];
+    world.reset(seed, &mut obs);
+    let mut act = random_actor(world.action_space().clone(), obs.len(), seed);
+    let mut actions = Vec::new();
+    let mut trace: Vec<u32> = obs.iter().map(|v| v.to_bits()).collect();
+    for _ in 0..steps {
+        act(&obs, &mut actions).unwrap();
+        let s = world.step(&actions, &mut obs);
+        trace.extend(obs.iter().map(|v| v.to_bits()));
+        trace.extend([s.reward.to_bits(), s.terminated as u32, s.truncated as u32]);
+        if s.terminated || s.truncated {
+            break;
+        }
+    }
+    trace
+}
+
+#[test]
+fn an_episode_flies_the_same_whatever_its_world_flew_before() {
+    let of = |text: &str| Config::from_toml_str(text, "fleet.toml", &[]).unwrap();
+    let mut all = configs();
+    // The delivery draws its obstacles per episode, so each world holds its own scene.
+    all.push(("delivery3d", of("[env]\nname = \"delivery3d\"\n")));
+    all.push((
+        "delivery3d open",
+        of("[env]\nname = \"delivery3d\"\n[delivery3d]\nobstacle_count = [0, 0]\n"),
+    ));
+    for (name, config) in all {
+        let mut fresh = make_world(&config);
+        let expected = episode(fresh.as_mut(), 21, 300);
+        let mut used = make_world(&config);
+        for before in [3, 8, 13] {
+            episode(used.as_mut(), before, 300);
+        }
+        assert!(
+            episode(used.as_mut(), 21, 300) == expected,
+            "{name}: an episode depends on the episodes its world flew before"
+        );
     }
 }
