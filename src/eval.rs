@@ -208,7 +208,14 @@ pub fn policy_actor<'a>(
     move |raw, actions| {
         actions.clear();
         for row in raw.chunks(policy.obs_dim.max(1)) {
-            policy.act_env(row, false, deterministic, &mut rng, &mut obs, &mut row_actions)?;
+            policy.act_env(
+                row,
+                false,
+                deterministic,
+                &mut rng,
+                &mut obs,
+                &mut row_actions,
+            )?;
             actions.extend_from_slice(&row_actions);
         }
         Ok(())
